@@ -153,7 +153,7 @@ def test_compare_refuses_different_records(capsys, record_path, tmp_path):
     rc, _, err = run(capsys, "compare", *runs)
     assert rc == 2 and len(err.splitlines()) == 1 and "different records" in err
     rc, out, err = run(capsys, "compare", *runs, "--force")
-    assert rc == 0 and "elpd_loo" in out
+    assert rc == 0 and "elpd_loo" in out and "noise model" in out
 
 
 def test_degrees_labelled_radians_is_an_error(capsys, record_path, tmp_path):

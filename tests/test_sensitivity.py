@@ -406,3 +406,46 @@ def test_killed_study_resumes_with_its_finished_runs(records, tmp_path):
         assert na == nb and np.array_equal(ma, mb), stem
     tables = [json.loads((d / "sensitivity.json").read_text())["priors"] for d in (whole, cut)]
     assert tables[0] == tables[1]
+
+
+def test_different_noise_models_must_resample(seed_priors):
+    """Draws under one noise model are not a posterior under another: no reweighting."""
+    import dataclasses
+
+    weak = seed_priors[WEAK]
+    bands = dataclasses.replace(weak, noise_model="bands")
+    assert "noise model" in reweight_blocker(weak, bands)
+    assert "noise model" in reweight_blocker(bands, weak)
+    wider = dataclasses.replace(bands, frequencies_per_band=20)
+    assert "frequencies per noise band" in reweight_blocker(bands, wider)
+    assert reweight_blocker(bands, dataclasses.replace(weak, noise_model="bands")) is None
+
+
+def test_auto_noise_model_reaches_every_run(tmp_path, seed_priors):
+    """A turbulent record: with noise_model="auto" every run uses the coloured model the
+    residual asks for (recorded in its result and the report); the prior's own is white."""
+    from downwash.errors import SettingsError
+    from downwash.records import read_any
+    from downwash.sensitivity import markdown_report
+    from downwash.spectra import record_spectrum
+
+    path = tmp_path / "gusty.csv"
+    assert main(["simulate", "--aircraft", "seed", "--model", MODEL, "--input", "3211",
+                 "--turbulence", "light", "--seed", "4", "--out", str(path)]) == 0
+    rec = read_any(path)
+    spec = record_spectrum(rec, (0.4, 10.0))
+    model = build_model(MODEL, rec.aircraft, rec.flight, outputs=spec.output_names)
+    used = {}
+    for choice in (None, "auto"):
+        settings = SamplerSettings(max_steps=600, check_every=200, seed=3, noise_model=choice)
+        res = prior_sensitivity(spec, model, [seed_priors[WEAK], seed_priors[GEOMETRY]],
+                                settings=settings)
+        used[choice] = {lab: res.trees[lab].attrs["noise_model"] for lab in res.labels}
+        if choice == "auto":
+            report = markdown_report(res)
+    assert set(used[None].values()) == {"white"}
+    assert len(set(used["auto"].values())) == 1
+    assert next(iter(used["auto"].values())) in ("bands", "bands-correlated")
+    assert "Noise model: auto (used: bands" in report
+    with pytest.raises(SettingsError, match="noise model"):
+        SamplerSettings(noise_model="pink")

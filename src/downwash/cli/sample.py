@@ -199,13 +199,16 @@ def cmd_compare(args) -> int:
     trees = {str(p): load_result(p) for p in args.runs}
     _check_same_records(trees, force=args.force)
     table = loo_compare(trees)
+    for name, row in table.items():
+        row["noise_model"] = str(trees[name].attrs.get("noise_model", "white"))
     if args.json:
         print_json(table)
         return 0
     print(format_table(
-        ["result", "elpd_loo", "se", "p_loo", "elpd_diff", "dse", "max k"],
-        [[name, *(number(row[k], ".2f") for k in ("elpd_loo", "se", "p_loo", "elpd_diff",
-                                                  "dse", "max_pareto_k"))]
+        ["result", "noise model", "elpd_loo", "se", "p_loo", "elpd_diff", "dse", "max k"],
+        [[name, row["noise_model"],
+          *(number(row[k], ".2f") for k in ("elpd_loo", "se", "p_loo", "elpd_diff", "dse",
+                                            "max_pareto_k"))]
          for name, row in sorted(table.items(), key=lambda kv: -kv[1]["elpd_loo"])]))
     print("elpd: expected log predictive density (nats, higher is better); dse: standard "
           "error of elpd_diff; max k: largest Pareto k (above 0.7 the estimate is unreliable)")

@@ -24,6 +24,7 @@ import textwrap
 from pathlib import Path
 
 from downwash.cli.common import (
+    NOISE_MODEL_CHOICES,
     RECORD_HELP,
     aircraft_for,
     format_table,
@@ -130,7 +131,8 @@ def cmd_sensitivity(args) -> int:
     """Run a prior-sensitivity study or a maneuver sweep and write DIR."""
     priors = _checked_priors(args)
     settings = SamplerSettings(n_walkers=args.walkers, max_steps=args.steps,
-                               check_every=args.check_every, seed=args.seed)
+                               check_every=args.check_every, seed=args.seed,
+                               noise_model=args.noise_model)
     inputs = [*args.records, *priors]
     check_folder(args.out, force=args.force, inputs=inputs, resume=args.resume)
     records, spectra, model, loaded = _load_inputs(args, priors)
@@ -229,6 +231,10 @@ def register(sub) -> None:
     s.add_argument("--check-every", type=int, default=500,
                    help="steps between convergence checks")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="[rad/s]")
+    s.add_argument("--noise-model", default="auto", choices=NOISE_MODEL_CHOICES,
+                   help="auto (default): where a prior leaves the noise white and "
+                        "marginalised, the noise model chosen from the maximum-likelihood "
+                        "residual; or one by name for every run")
     s.add_argument("--drop-nan", action="store_true",
                    help="drop NaN rows when the sampling stays even")
     s.add_argument("--no-reweight", action="store_true",

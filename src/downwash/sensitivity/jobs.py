@@ -21,6 +21,7 @@ from typing import Any
 from downwash._version import __version__
 from downwash.errors import RecordError, SettingsError
 from downwash.estimation import fit
+from downwash.likelihood import NOISE_MODELS
 from downwash.models import ShortPeriodModel
 from downwash.posterior.run import sample_posterior
 from downwash.posterior.sampler import fingerprint
@@ -51,6 +52,11 @@ class SamplerSettings:
     seed : int
         Seed of every run (common random numbers across priors); also seeds
         the resampling of reweighted results.
+    noise_model : str, optional
+        Noise model of every run, as :func:`downwash.posterior.sample_posterior`
+        takes it: None (each prior file's ``[noise] model``), ``"auto"`` (where a
+        prior leaves the noise white and marginalised, the model the residual
+        chooses) or a name.
 
     Raises
     ------
@@ -63,8 +69,12 @@ class SamplerSettings:
     check_every: int = 500
     tau_factor: float = 50.0
     seed: int = 0
+    noise_model: str | None = None
 
     def __post_init__(self) -> None:
+        if self.noise_model not in (None, "auto", *NOISE_MODELS):
+            raise SettingsError(f"noise model {self.noise_model!r}: use 'auto' or one of "
+                                f"{NOISE_MODELS}")
         if self.n_walkers is not None and int(self.n_walkers) < 2:
             raise SettingsError(f"walkers: {self.n_walkers} must be at least 2")
         if int(self.max_steps) < 1:
@@ -146,11 +156,13 @@ def run_job(job: PosteriorJob) -> JobOutput:
     start = time.perf_counter()
     s = job.settings
     spectra = list(job.spectra)
-    ml = fit(spectra, job.model, fixed=job.prior.fixed, ties=job.prior.ties)
+    ml = None
+    if s.noise_model is None:
+        ml = fit(spectra, job.model, fixed=job.prior.fixed, ties=job.prior.ties)
     result = sample_posterior(spectra, job.model, job.prior, n_walkers=s.n_walkers,
                               max_steps=s.max_steps, seed=s.seed, check_every=s.check_every,
                               tau_factor=s.tau_factor, progress=False, truth=job.truth,
-                              command=job.command, fit_result=ml)
+                              command=job.command, fit_result=ml, noise_model=s.noise_model)
     tree = result.tree
     schema.mark_sensitivity_run(tree, path="sampled")
     return JobOutput(label=job.label, tree=tree, wall_time_s=time.perf_counter() - start,

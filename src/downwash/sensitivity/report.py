@@ -182,8 +182,11 @@ def _run_lines(result: SensitivityResult, files: Mapping[str, str]) -> list[str]
     else:
         lines.append(f"Prior: `{result.priors[result.reference].source}`, each maneuver on its "
                      f"own. Reference maneuver: `{result.reference}`.")
+    used = sorted({str(t.attrs.get("noise_model", "white")) for t in result.trees.values()})
+    chosen = {None: "each prior file's", "auto": "auto"}.get(s.noise_model, s.noise_model)
     lines += [f"Sampler: seed {s.seed}, up to {s.max_steps} steps, checks every "
-              f"{s.check_every}, walkers {s.n_walkers or 'default'}.", "",
+              f"{s.check_every}, walkers {s.n_walkers or 'default'}. Noise model: {chosen} "
+              f"(used: {', '.join(used) or 'none'}).", "",
               "Shift: (mean - reference mean) / reference sd. Contraction: "
               "1 - var(posterior) / var(prior); near 1 the data decided, near 0 the "
               "prior did. " + " ".join(f"A {k} parameter is {v}." for k, v in

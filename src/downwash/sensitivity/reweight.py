@@ -44,7 +44,7 @@ def reweight_blocker(reference: PriorSet, prior: PriorSet) -> str | None:
 
     Reweighting is valid only when the likelihood is the same function of the
     same sampled vector: the same free, fixed (values) and tied (source and
-    factor) parameters and the same noise treatment. (Where the new prior's
+    factor) parameters and the same noise model and treatment. (Where the new prior's
     support reaches beyond the reference prior's, the draws never visit the
     extra region; :func:`importance_weights` measures how far the reference
     posterior keeps from that boundary and :meth:`Reweighting.verdict`
@@ -74,6 +74,11 @@ def reweight_blocker(reference: PriorSet, prior: PriorSet) -> str | None:
         return f"different free parameters ({', '.join(diff)}): must resample"
     if reference.noise_treatment != prior.noise_treatment:
         return "different noise treatment: must resample"
+    if reference.noise_model != prior.noise_model:
+        return (f"different noise model ({reference.noise_model} and {prior.noise_model}): "
+                "must resample")
+    if reference.frequencies_per_band != prior.frequencies_per_band:
+        return "different frequencies per noise band: must resample"
     if reference.noise_treatment == "sampled" and reference.noise_scale != prior.noise_scale:
         return "different noise scale (coefficient or time): must resample"
     if reference.sampled_names != prior.sampled_names:
