@@ -47,10 +47,30 @@ The dimensional form has ``Z_V``, ``X_V``, ``X_alpha``, ``M_V`` as parameters
 Outputs: ``alpha`` [rad], ``q`` [rad/s], ``az`` [m/s^2], ``airspeed`` [m/s]
 (the perturbation ``V``) and ``theta`` [rad]. The normal acceleration is what
 an accelerometer measures, the aerodynamic and thrust force without gravity,
-:math:`a_z = V_0(\dot\alpha - q) + (g\cos\gamma_0/V_0) V - g\sin\gamma_0(\alpha-\theta)`
+:math:`a_z = V_0(\dot\alpha - q) - g\sin\gamma_0(\alpha-\theta)` (the lift change with
+speed is inside :math:`\dot\alpha` through :math:`Z_V`; an earlier version added a spurious
+:math:`(g/V_0) V`, found by the linearisation test of the non-linear equations)
 (stability axes; the body-axis az differs by :math:`\alpha_0` times the
 axial acceleration, neglected). Thrust changes during the maneuver (a second
 input) are not modelled: the thrust is the trim value ``thrust`` (option).
+
+Nested form (option ``nested=True``, what :mod:`downwash.diagnose.longitudinal`
+scores): the parameters are the total dimensional couplings ``Z_V``, ``M_V`` and
+the airspeed row ``X_V``, ``X_alpha`` (:data:`NESTED_PARAMETERS`, in both model
+forms). The physical form is not nested in the short-period model: at
+``CL_V = CD_V = CD_alpha = Cm_V = 0`` the trim lift still couples airspeed into
+the alpha row (:math:`Z_V = -2 g/V_0^2`, the gravity feedback of the phugoid)
+and gravity couples attitude into the airspeed row. In the nested form that
+gravity feedback is part of what ``Z_V`` (and ``M_V``, for a trim moment) adds,
+so at ``Z_V = M_V = 0`` the alpha and q rows no longer see V or theta and
+alpha, q and az are exactly those of the short-period model whatever the
+airspeed row; the airspeed row keeps its fixed gravity term
+:math:`X_\theta = -g` and still predicts V and theta. The form is defined for
+level trim without thrust options: with :math:`\gamma_0 \ne 0` attitude would
+enter the alpha row and az through :math:`g\sin\gamma_0` terms that no coupling
+parameter multiplies. On alpha, q and az alone its end states are alpha(T) and
+q(T) only: the V(T) and theta(T) columns vanish at the null, and a coefficient
+profiled on a column that grows from zero would jump there.
 
 End terms: a maneuver that does not end at trim leaves four end states
 ``alpha(T), q(T), V(T), theta(T)``; :meth:`LongitudinalPrepared.response_with_end_basis`
@@ -68,7 +88,7 @@ from downwash.errors import ModelError
 from downwash.models.effects import Effect, register_effect
 from downwash.models.fast import PreparedModel
 
-__all__ = ["LONGITUDINAL_OUTPUTS", "STATES", "LongitudinalPrepared", "SpeedAttitude",
+__all__ = ["LONGITUDINAL_OUTPUTS", "NESTED_PARAMETERS", "STATES", "LongitudinalPrepared", "SpeedAttitude",
            "longitudinal_state_space"]
 
 GRAVITY = 9.80665
@@ -79,6 +99,10 @@ STATES = ("alpha", "q", "airspeed", "theta")
 
 LONGITUDINAL_OUTPUTS = ("airspeed", "theta")
 """The outputs the effect adds to alpha, q and az."""
+
+NESTED_PARAMETERS = ("Z_V", "M_V", "X_V", "X_alpha")
+"""Parameters of the nested form (option ``nested``), in both model forms: the total
+dimensional couplings of airspeed into the alpha and q rows, then the airspeed row."""
 
 
 @register_effect
@@ -128,16 +152,34 @@ class SpeedAttitude(Effect):
 
     def __init__(self, context, *, thrust: float = 0.0, thrust_angle: float = 0.0,
                  thrust_moment: float = 0.0, flight_path_angle: float = 0.0,
-                 alpha_trim: float = 0.0) -> None:
+                 alpha_trim: float = 0.0, nested: bool = False) -> None:
         super().__init__(context)
         self.thrust = float(thrust)
         self.thrust_angle = float(thrust_angle)
         self.thrust_moment = float(thrust_moment)
         self.flight_path_angle = float(flight_path_angle)
         self.alpha_trim = float(alpha_trim)
+        self.nested = bool(nested)
+        if self.nested:
+            trim = {"thrust": thrust, "thrust_angle": thrust_angle,
+                    "thrust_moment": thrust_moment, "flight_path_angle": flight_path_angle}
+            given = sorted(k for k, v in trim.items() if v)
+            if given:
+                raise ModelError(f"effect {self.name!r}, nested form: option(s) {given} "
+                                 "must be zero (its parameters are total derivatives, and "
+                                 "it is defined for level trim, where no attitude term "
+                                 "enters the alpha row)")
+            return
         if not context.dimensional and context.aircraft.mass is None:
             raise ModelError(f"effect {self.name!r} needs the mass of aircraft "
                              f"{context.aircraft.name!r} (its parameters are non-dimensional)")
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        """Parameter names: :data:`NESTED_PARAMETERS` in the nested form, else by the form."""
+        if self.nested:
+            return NESTED_PARAMETERS
+        return super().parameters
 
     @property
     def prepared_class(self) -> type[PreparedModel]:
@@ -155,13 +197,16 @@ class SpeedAttitude(Effect):
     def gravity_terms(self) -> dict[str, float]:
         """Fixed coefficients: ``X_theta``, ``Z_theta`` and the az terms of V, alpha, theta."""
         g0, v0 = self.flight_path_angle, self.context.flight.airspeed
+        # the accelerometer senses the aerodynamic and thrust force alone: V0 (alpha_dot - q)
+        # holds it and the gravity of the alpha row, which the az terms take out again; the
+        # speed change's lift is in Z_V already, so az has no V term of its own
         return {"X_theta": -GRAVITY * math.cos(g0), "Z_theta": -GRAVITY * math.sin(g0) / v0,
-                "az_V": GRAVITY * math.cos(g0) / v0, "az_alpha": -GRAVITY * math.sin(g0),
+                "az_V": 0.0, "az_alpha": -GRAVITY * math.sin(g0),
                 "az_theta": GRAVITY * math.sin(g0)}
 
     def lift_slope_shift(self) -> float:
         """What the non-dimensional Z_alpha gains from thrust and gravity [1/s] (0 if dim.)."""
-        if self.context.dimensional:
+        if self.context.dimensional or self.nested:
             return 0.0
         ctx = self.context
         v0, m = ctx.flight.airspeed, ctx.aircraft.mass
@@ -181,6 +226,8 @@ class SpeedAttitude(Effect):
 
     def speed_rows(self, params: list[np.ndarray]) -> dict[str, np.ndarray]:
         """Dimensional ``Z_V``, ``X_V``, ``X_alpha``, ``M_V`` from the parameter columns."""
+        if self.nested:
+            return dict(zip(NESTED_PARAMETERS, params, strict=True))
         if self.context.dimensional:
             return dict(zip(("Z_V", "X_V", "X_alpha", "M_V"), params, strict=True))
         cl_v, cd_v, cd_a, cm_v = params
@@ -217,6 +264,10 @@ class LongitudinalPrepared(PreparedModel):
             raise ModelError("LongitudinalPrepared needs exactly one speed-attitude effect")
         self._speed, self._speed_index = found[0]
         self._gravity = self._speed.gravity_terms()
+        # the nested form seen on alpha, q and az alone: V(T) and theta(T) are taken as zero
+        # (their columns vanish at the null, where a profiled coefficient would jump)
+        if self._speed.nested and set(model.outputs) <= {"alpha", "q", "az"}:
+            self.n_end_states = 2
 
     def _system(self, theta: np.ndarray):
         """The terms, ``j w I - A`` ``(B, nf, 4, 4)`` and ``B u`` ``(B, nf, 4)``."""
@@ -295,7 +346,7 @@ class LongitudinalPrepared(PreparedModel):
     def _end_outputs(self, t, e: np.ndarray, phase: np.ndarray) -> list[np.ndarray]:
         """Output columns of the four end states, each ``(B, n_out, nf)``, times ``phase``."""
         cols = []
-        for k in range(4):
+        for k in range(self.n_end_states):
             x = -phase * e[:, :, k]
             cols.append(self._measured(t, x, alpha_dot_extra=phase if k == 0 else None,
                                        qdot_extra=phase if k == 1 else None))
@@ -307,7 +358,8 @@ class LongitudinalPrepared(PreparedModel):
         Returns
         -------
         tuple of ndarray
-            ``H`` and four end columns, each ``(batch, n_outputs, n_freq)``.
+            ``H`` and :attr:`n_end_states` end columns (alpha, q[, V, theta]), each
+            ``(batch, n_outputs, n_freq)``.
         """
         t, h, e = self._states(self.check(theta), True)
         return (self._measured(t, h), *self._end_outputs(t, e, self.end_phase(duration)))
