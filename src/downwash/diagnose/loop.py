@@ -24,6 +24,7 @@ from downwash.diagnose.candidates import (
     out_of_range,
 )
 from downwash.diagnose.document import Trial, conditioning_document, stage_document, step_record
+from downwash.diagnose.longitudinal import SCORED_HERE, score_speed_attitude
 from downwash.diagnose.marginal import Marginal, marginalise
 from downwash.diagnose.measures import state_histories, validation
 from downwash.diagnose.refit import refit_drift, refit_effect
@@ -317,7 +318,7 @@ def _score_candidates(state: State, setup: _Setup, step: int, verdicts: dict) ->
         if reason:
             verdicts[c] = {"effect": c, "reason": reason, "step": step}
             continue
-        s = score_test(state, c)
+        s = score_speed_attitude(state, c) if c in SCORED_HERE else score_test(state, c)
         scores.append(s)
         if not s["identifiable"]:
             verdicts[c] = {"effect": c, "reason": s["reason"], "step": step}
@@ -369,7 +370,7 @@ def _refit_best(state: State, usable: Sequence[dict], setup: _Setup, step: int,
                 new = refit_drift(replace(state, drift={}), setup.records, setup.band,
                                   setup.outputs, setup.fixed)
             else:
-                new = refit_effect(state, c, setup.fixed)
+                new = refit_effect(state, c, setup.fixed, start=s.get("start"))
                 if state.drift:
                     new = refit_drift(new, setup.records, setup.band, setup.outputs,
                                       setup.fixed, iterations=2)

@@ -115,10 +115,10 @@ class SpeedAttitude(Effect):
     gamma_0 [rad] and ``alpha_trim`` alpha_0 [rad].
     """
 
-    #: diagnose scores it only where airspeed and pitch attitude are fitted outputs: on
-    #: alpha, q and az alone the four-state model is not identifiable, and its zero is not
-    #: the short-period model (trim lift and gravity coupling remain), so a score test there
-    #: would test the wrong null (it gave a false alarm in 1 of 10 clean records)
+    #: the generic score test needs airspeed and pitch attitude as fitted outputs: the
+    #: physical form's zero is not the short-period model (trim lift and gravity coupling
+    #: remain). diagnose scores it through the nested form instead, on alpha, q and az of
+    #: records that hold the airspeed and theta channels (downwash.diagnose.longitudinal)
     needs_outputs = frozenset({"airspeed", "theta"})
     name = "speed-attitude"
     description = ("airspeed and pitch attitude as states (the phugoid): speed derivatives "
