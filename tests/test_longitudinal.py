@@ -8,9 +8,9 @@ import pytest
 from downwash.aircraft import builtin_aircraft
 from downwash.estimation import fit
 from downwash.likelihood import SpectrumLikelihood
-from downwash.models import build_model
+from downwash.models import ShortPeriodModel, build_model
 from downwash.models.effects import EFFECTS
-from downwash.models.longitudinal import GRAVITY, longitudinal_state_space
+from downwash.models.longitudinal import GRAVITY, NESTED_PARAMETERS, longitudinal_state_space
 from downwash.records.simulate import simulate
 from downwash.spectra.spectrum import record_spectrum
 
@@ -46,10 +46,76 @@ def _independent_matrices(model, values):
                   [xa, 0.0, xv, -GRAVITY],
                   [0.0, 1.0, 0.0, 0.0]])
     b = np.array([[-kz * values["CL_delta_e"]], [km * values["Cm_delta_e"]], [0.0], [0.0]])
-    c = np.vstack([np.eye(4)[:2], v0 * (a[0] - [0, 1, 0, 0]) + [0, 0, GRAVITY / v0, 0],
-                   np.eye(4)[2:]])
+    # the accelerometer: the lift change alone, V0 (alpha_dot - q) in level flight
+    c = np.vstack([np.eye(4)[:2], v0 * (a[0] - [0, 1, 0, 0]), np.eye(4)[2:]])
     d = np.array([[0.0], [0.0], [v0 * b[0, 0]], [0.0], [0.0]])
     return a, b, c, d
+
+
+def _nonlinear(model, values, x, de):
+    """Non-linear wind-axis equations of motion and measurements, level trim, no thrust."""
+    ac, fc = model.aircraft, model.flight
+    v0, rho, s, m = fc.airspeed, fc.density, ac.wing_area, ac.mass
+    c, iy = ac.wing_chord, ac.pitch_inertia
+    cl_trim = m * GRAVITY / (0.5 * rho * v0**2 * s)
+    a, q, dv, th = x
+    v = v0 + dv
+    qs = 0.5 * rho * v**2 * s
+    cl = (cl_trim + values["CL_alpha"] * a + values["CL_q"] * q * c / (2 * v)
+          + values["CL_V"] * dv / v0 + values["CL_delta_e"] * de)
+    cd = values["CD_alpha"] * a + values["CD_V"] * dv / v0
+    cm = (values["Cm_alpha"] * a + values["Cm_q"] * q * c / (2 * v) + values["Cm_V"] * dv / v0
+          + values["Cm_delta_e"] * de)
+    gamma = th - a
+    gamma_dot = qs * cl / (m * v) - GRAVITY * np.cos(gamma) / v
+    xdot = np.array([q - gamma_dot, qs * c * cm / iy,
+                     -qs * cd / m - GRAVITY * np.sin(gamma), q])
+    # specific force along -lift (the accelerometer, stability axes), from its trim value
+    y = np.array([a, q, -qs * cl / m + GRAVITY, dv, th])
+    return xdot, y
+
+
+def test_state_space_is_the_linearised_nonlinear_motion(seed):
+    """A, B, C, D against central differences of the non-linear equations (independent)."""
+    ac, fc = seed
+    m = build_model("longitudinal", ac, fc, outputs=ALL)
+    a, b, c, d = longitudinal_state_space(m, _theta(m))
+    eps = 1e-6
+    an, cn = np.zeros((4, 4)), np.zeros((5, 4))
+    for i in range(4):
+        e = np.zeros(4)
+        e[i] = eps
+        (fp, yp), (fm, ym) = _nonlinear(m, TRUTH, e, 0.0), _nonlinear(m, TRUTH, -e, 0.0)
+        an[:, i], cn[:, i] = (fp - fm) / (2 * eps), (yp - ym) / (2 * eps)
+    (fp, yp), (fm, ym) = (_nonlinear(m, TRUTH, np.zeros(4), s * eps) for s in (1, -1))
+    np.testing.assert_allclose(a, an, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(c, cn, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(b[:, 0], (fp - fm) / (2 * eps), rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(d[:, 0], (yp - ym) / (2 * eps), rtol=1e-6, atol=1e-8)
+
+
+def test_nested_form_is_the_short_period_model_at_zero(seed):
+    ac, fc = seed
+    rec = simulate(build_model("longitudinal", ac, fc, outputs=ALL), TRUTH, input="3211",
+                   duration=40.0, dt=0.05, seed=3)
+    spec = record_spectrum(rec, (0.2, 10.0), outputs=("alpha", "q", "az"))
+    sp = build_model("quasi-steady", ac, fc)
+    nested = ShortPeriodModel(ac, fc, ["speed-attitude"],
+                              effect_options={"speed-attitude": {"nested": True}})
+    assert nested.parameter_names[6:] == NESTED_PARAMETERS
+    th0 = _theta(sp)
+    lk0 = SpectrumLikelihood(spec, sp, noise="known", noise_psd=np.ones(3))
+    lk1 = SpectrumLikelihood(spec, nested, noise="known", noise_psd=np.ones(3))
+    for row in ((-0.02, 3.0), (-0.5, 40.0)):  # any airspeed row: alpha, q, az do not see it
+        th1 = np.concatenate([th0, [0.0, 0.0, *row]])[None]
+        np.testing.assert_allclose(lk1.predict(th1), lk0.predict(th0[None]), atol=1e-12)
+        np.testing.assert_allclose(lk1.residual_sums(th1), lk0.residual_sums(th0[None]))
+    moved = np.concatenate([th0, [-0.01, 0.0, -0.02, 3.0]])[None]
+    assert np.max(np.abs(lk1.predict(moved) - lk0.predict(th0[None]))) > 1e-3
+    with pytest.raises(Exception, match="nested"):
+        ShortPeriodModel(ac, fc, ["speed-attitude"],
+                         effect_options={"speed-attitude": {"nested": True,
+                                                            "flight_path_angle": 0.05}})
 
 
 def test_registered_and_named(seed):

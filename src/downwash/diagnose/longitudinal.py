@@ -4,7 +4,7 @@ The ``speed-attitude`` effect (:mod:`downwash.models.longitudinal`) is not
 nested in a short-period model in its physical form (the trim lift couples
 airspeed into the alpha row whatever its parameters), so the generic score test
 (:mod:`downwash.diagnose.score`) would test the wrong null. This module tests it
-through the effect's nested form instead, on the outputs diagnose fits
+through an artificial nesting instead, on the outputs diagnose fits
 (alpha, q, az), where every record also holds the ``airspeed`` and ``theta``
 channels:
 
@@ -17,11 +17,20 @@ channels:
    do not see it), which is why the channels are needed: they fix the
    direction in which the couplings are tested (a nuisance parameter known only
    under the alternative is held at an estimate, the usual remedy).
-2. With ``X_V``, ``X_alpha`` held there, the couplings ``Z_V`` and ``M_V`` of
-   the nested form are tested at zero, where alpha, q and az are exactly the
-   current model's: ``LM = g^T I^{-1} g`` on 2 dof, with the identifiability
-   checks of :func:`downwash.diagnose.score.lm_statistic`. The test takes
-   V(T) = theta(T) = 0 (those end columns vanish at the null).
+2. The test is the score of the weight ``w`` of the predictions
+   ``(1 - w) Y_0 + w Y_1``: ``Y_0`` the current fit's, ``Y_1`` the physical
+   ``speed-attitude`` model's at the current estimate, with the airspeed row of
+   step 1 converted to its derivatives and ``CL_V = Cm_V = 0`` (the trim-lift
+   and gravity coupling alone); the current parameters stay free (1 dof,
+   :func:`downwash.diagnose.score.lm_statistic` with its identifiability
+   checks). This is the artificial nesting of two non-nested models (Davidson
+   and MacKinnon's P test), with the alternative's parameters from other
+   channels. The nested form of the effect (option ``nested``: the couplings
+   ``Z_V``, ``M_V`` at zero are exactly the short-period model) gives the local
+   test instead, on 2 dof, but it has little power: the coupling moves the
+   poles from the null's near-integrators to the phugoid, far from the
+   linearisation (four coupled seed records, 60 s: LM 4.3-7.6 on 2 dof, p
+   0.02-0.11, while the refit's likelihood ratio is about 1770).
 3. When the candidate is refitted, it is the physical ``speed-attitude`` that is
    added (gravity and trim lift fixed by physics, its four derivatives free),
    started from the airspeed row of step 1 converted to its derivatives; the
@@ -40,11 +49,11 @@ from downwash.diagnose.state import State, spectra_of
 from downwash.errors import ModelError
 from downwash.estimation import fisher_information, score_vector
 from downwash.likelihood import SpectrumLikelihood
-from downwash.models import ParameterMap, ShortPeriodModel
+from downwash.models import ShortPeriodModel
 from downwash.models.longitudinal import GRAVITY, SpeedAttitude
 
-__all__ = ["SCORED_HERE", "SPEED_CHANNELS", "airspeed_row", "nested_model",
-           "refit_start", "score_speed_attitude"]
+__all__ = ["SCORED_HERE", "SPEED_CHANNELS", "airspeed_row", "refit_start",
+           "score_speed_attitude"]
 
 SCORED_HERE = (SpeedAttitude.name,)
 """Candidates this module scores instead of :func:`downwash.diagnose.score.score_test`."""
@@ -60,15 +69,6 @@ def _missing_channels(state: State) -> str | None:
         return (f"needs the channel(s) {', '.join(missing)} in every record (the airspeed row "
                 "is estimated from them)")
     return None
-
-
-def nested_model(model: ShortPeriodModel) -> ShortPeriodModel:
-    """``model`` with the nested form of ``speed-attitude`` added (same outputs)."""
-    options = {**model.effect_options, SpeedAttitude.name: {"nested": True}}
-    return ShortPeriodModel(model.aircraft, model.flight, [*model.effect_names,
-                                                           SpeedAttitude.name],
-                            dimensional=model.dimensional, outputs=model.outputs,
-                            effect_options=options)
 
 
 def airspeed_row(state: State) -> dict[str, float]:
@@ -132,12 +132,16 @@ def refit_start(model: ShortPeriodModel, row: dict[str, float]) -> dict[str, flo
 def score_speed_attitude(state: State, effect: str = SpeedAttitude.name) -> dict:
     """Score test of the missing speed and attitude dynamics at the current fit.
 
+    The weight ``w`` of the predictions ``(1 - w) Y_0 + w Y_1`` (``Y_0`` the
+    current fit's, ``Y_1`` the physical effect's at the current estimate and
+    :func:`refit_start`), with the current model's parameters free: 1 dof.
+
     Returns
     -------
     dict
         The keys of :func:`downwash.diagnose.score.score_test`, with
-        ``parameters`` the physical effect's, ``k`` = 2 (the couplings tested),
-        and ``airspeed_row`` (step 1) and ``start`` (the refit's start values).
+        ``parameters`` the physical effect's, and ``airspeed_row`` (step 1)
+        and ``start`` (the refit's start values).
     """
     fit0 = state.fit
     base = {"effect": effect, "parameters": [], "k": 0, "score": float("nan"),
@@ -148,22 +152,24 @@ def score_speed_attitude(state: State, effect: str = SpeedAttitude.name) -> dict
     if reason:
         return {**base, "reason": reason}
     try:
-        m1 = nested_model(state.model)
         physical = state.model.with_effect(effect)
     except ModelError as exc:
         return {**base, "reason": str(exc)}
     row = airspeed_row(state)
+    start = refit_start(state.model, row)
     base["parameters"] = [p for p in physical.parameter_names
                           if p not in state.model.parameter_names]
-    fixed = {**fit0.parameter_map.fixed, "X_V": row["X_V"], "X_alpha": row["X_alpha"]}
-    pmap1 = ParameterMap(m1.parameter_names, fixed, dict(fit0.parameter_map.ties))
-    values = {**fit0.values, "Z_V": 0.0, "M_V": 0.0, **fixed}
-    liks = [SpectrumLikelihood(s, m1, noise="known", noise_psd=p)
-            for s, p in zip(state.spectra, fit0.noise_psd, strict=True)]
-    x1 = pmap1.reduce(np.array([values[n] for n in m1.parameter_names]))
-    jacs = jacobian(liks, pmap1, x1)
-    names = list(pmap1.free)
-    new = [names.index("Z_V"), names.index("M_V")]
+    values = {**fit0.values, **start}
+    theta1 = np.array([values[n] for n in physical.parameter_names])[None]
+    jac0 = jacobian(fit0.likelihoods, fit0.parameter_map, fit0.estimates)
+    jacs = []
+    for s, p, lk0, j in zip(state.spectra, fit0.noise_psd, fit0.likelihoods, jac0,
+                            strict=True):
+        lk1 = SpectrumLikelihood(s, physical, noise="known", noise_psd=p)
+        change = lk1.predict(theta1)[0] - lk0.predict(fit0.theta[None])[0]
+        jacs.append(np.concatenate([j, change[None]], axis=0))
+    names = [*fit0.free, f"{effect}:weight"]
+    new = [len(names) - 1]
     residuals, psds = fit0.residuals(), fit0.noise_psd
     stat = lm_statistic(score_vector(jacs, residuals, psds), fisher_information(jacs, psds),
                         new, names)
@@ -172,7 +178,7 @@ def score_speed_attitude(state: State, effect: str = SpeedAttitude.name) -> dict
     out = {**base, "k": len(new), "identifiable": stat["identifiable"],
            "reason": stat["reason"], "max_correlation": stat["max_correlation"],
            "correlated_with": stat["correlated_with"], "partial_se": stat["partial_se"],
-           "airspeed_row": row, "start": refit_start(state.model, row)}
+           "airspeed_row": row, "start": start}
     if stat["identifiable"]:
         lm = max(0.0, stat["lm"])
         out.update(score=lm, p_value=float(stats.chi2.sf(lm, len(new))),

@@ -88,8 +88,8 @@ from downwash.errors import ModelError
 from downwash.models.effects import Effect, register_effect
 from downwash.models.fast import PreparedModel
 
-__all__ = ["LONGITUDINAL_OUTPUTS", "NESTED_PARAMETERS", "STATES", "LongitudinalPrepared", "SpeedAttitude",
-           "longitudinal_state_space"]
+__all__ = ["LONGITUDINAL_OUTPUTS", "NESTED_PARAMETERS", "STATES", "LongitudinalPrepared",
+           "SpeedAttitude", "longitudinal_state_space"]
 
 GRAVITY = 9.80665
 """Standard gravity [m/s^2]."""
