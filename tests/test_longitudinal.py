@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
-from downwash.aircraft import builtin_aircraft
+from downwash.aircraft import SEED_TRUTH, builtin_aircraft
+from downwash.cli import main
 from downwash.estimation import fit
 from downwash.likelihood import SpectrumLikelihood
 from downwash.models import ShortPeriodModel, build_model
 from downwash.models.effects import EFFECTS
-from downwash.models.longitudinal import GRAVITY, NESTED_PARAMETERS, longitudinal_state_space
+from downwash.models.longitudinal import (
+    GRAVITY,
+    ILLUSTRATIVE_TRUTH,
+    NESTED_PARAMETERS,
+    longitudinal_state_space,
+)
 from downwash.records.simulate import simulate
 from downwash.spectra.spectrum import record_spectrum
 
@@ -189,3 +197,22 @@ def test_simulated_recovery_and_coverage(seed):
         assert abs(est[0] - TRUTH["Cm_alpha"]) < 0.05
     z = np.array(z)
     assert np.mean(np.abs(z) < 2.5) >= 0.85  # intervals cover the truth
+
+
+
+def test_cli_simulates_and_fits_the_four_state_motion(tmp_path, capsys):
+    """downwash simulate --model longitudinal -> fit: every estimate within 3 se of the truth."""
+    rec = tmp_path / "four.csv"
+    assert main(["simulate", "--model", "longitudinal", "--input", "3211", "--duration", "60",
+                 "--dt", "0.05", "--seed", "4", "--out", str(rec)]) == 0
+    header = rec.read_text().splitlines()[0]
+    assert "airspeed [m/s]" in header and "theta [rad]" in header
+    capsys.readouterr()
+    assert main(["fit", str(rec), "--model", "longitudinal", "--noise-model", "white",
+                 "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data["fit_error"]) >= set(ALL)
+    truth = {**ILLUSTRATIVE_TRUTH, **SEED_TRUTH}
+    assert set(data["estimates"]) == set(TRUTH)
+    for name, (value, se) in data["estimates"].items():
+        assert abs(value - truth[name]) < 3 * se, (name, value, se, truth[name])

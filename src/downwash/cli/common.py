@@ -323,9 +323,12 @@ def check_lift_slope(estimates: Mapping[str, Sequence[float]], *, force: bool = 
             warnings.warn(message, DownwashWarning, stacklevel=2)
 
 
-def common_spectra(records: Sequence[Record], band: tuple[float, float] | None
-                   ) -> tuple[list[Spectrum], list[str]]:
+def common_spectra(records: Sequence[Record], band: tuple[float, float] | None,
+                   extra: Sequence[str] = ()) -> tuple[list[Spectrum], list[str]]:
     """Spectra of the records on a band, restricted to the outputs all of them measure.
+
+    ``extra``: outputs beyond alpha, q and az that the model computes (airspeed and
+    theta of ``speed-attitude``), fitted where every record measures them.
 
     Returns
     -------
@@ -337,10 +340,14 @@ def common_spectra(records: Sequence[Record], band: tuple[float, float] | None
     SettingsError
         If the records share no output channel.
     """
-    spectra = [record_spectrum(r, band) for r in records]
+    extra = [o for o in extra if all(o in r.channels for r in records)]
+    spectra = [record_spectrum(r, band, outputs=[o for o in ("alpha", "q", "az", *extra)
+                                                 if o in r.channels])
+               if extra else record_spectrum(r, band) for r in records]
     outputs = [o for o in ("alpha", "q", "az") if all(o in s.output_names for s in spectra)]
     if not outputs:
         raise SettingsError("the records share no output channel (alpha, q, az)")
+    outputs += extra
     return [s.select_outputs(outputs) for s in spectra], outputs
 
 
@@ -429,7 +436,9 @@ def setup_model(records: Sequence[Record], name: str, aircraft: Aircraft,
     SettingsError
         If the records share no output or no band.
     """
-    spectra, outputs = common_spectra(records, band)
+    probe = build_model(name, aircraft, flight)
+    extra = [o for e in probe.effects for o in getattr(e, "extra_outputs", ())]
+    spectra, outputs = common_spectra(records, band, extra)
     model = build_model(name, aircraft, flight, outputs=outputs)
     if BIAS not in model.effect_names:
         return Setup(model, spectra, outputs, list(records), model.name)

@@ -52,6 +52,7 @@ from downwash.estimation import fit
 from downwash.models import build_model, parameter_unit
 from downwash.models.effects import describe_effects
 from downwash.models.forms import derivative_forms
+from downwash.models.longitudinal import ILLUSTRATIVE_TRUTH
 from downwash.paper import reproduce, reproduce_markdown
 from downwash.records import DownwashWarning, write_record
 from downwash.records.simulate import DEFAULT_ALTITUDE, read_input_file, simulate
@@ -111,9 +112,15 @@ def cmd_simulate(args) -> int:
     aircraft, flight = load_aircraft(args.aircraft)
     if flight is None:
         raise SettingsError(f"{args.aircraft}: no [flight] table (airspeed, density)")
-    outputs = tuple(args.outputs.split(","))
+    if args.outputs is None:  # alpha, q, az and what the model adds (airspeed, theta)
+        probe = build_model(args.model, aircraft, flight)
+        outputs = ("alpha", "q", "az", *(o for e in probe.effects
+                                         for o in getattr(e, "extra_outputs", ())))
+    else:
+        outputs = tuple(args.outputs.split(","))
     model = build_model(args.model, aircraft, flight, outputs=outputs)
-    truth = {p: SEED_TRUTH.get(p, 0.0) for p in model.parameter_names}
+    truth = {p: SEED_TRUTH.get(p, ILLUSTRATIVE_TRUTH.get(p, 0.0))
+             for p in model.parameter_names}
     truth.update(parse_fix(args.set))
     unknown = set(truth) - set(model.parameter_names)
     if unknown:
@@ -318,10 +325,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=float, default=20.0, help="record length [s] "
                    "(default 20)")
     s.add_argument("--dt", type=float, default=0.02, help="sample interval [s] (default 0.02)")
-    s.add_argument("--outputs", default="alpha,q,az",
-                   help="comma-separated measured outputs from alpha, q, az (default all)")
+    s.add_argument("--outputs", default=None,
+                   help="comma-separated measured outputs from alpha, q, az, and airspeed, "
+                        "theta for a model with speed-attitude (e.g. --model longitudinal; "
+                        "default all the model computes)")
     s.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="true parameter value (default: the seed aircraft's Table 2)")
+                   help="true parameter value (default: the seed aircraft's Table 2; the "
+                        "speed derivatives of speed-attitude: CL_V 0.1, CD_V 0.05, CD_alpha "
+                        "0.4, Cm_V 0.02, illustrative)")
     s.add_argument("--out", required=True, help="RECORD.csv")
     s.add_argument("--force", action="store_true", help="replace an existing record")
     s.set_defaults(func=cmd_simulate)

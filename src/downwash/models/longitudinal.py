@@ -88,8 +88,8 @@ from downwash.errors import ModelError
 from downwash.models.effects import Effect, register_effect
 from downwash.models.fast import PreparedModel
 
-__all__ = ["LONGITUDINAL_OUTPUTS", "NESTED_PARAMETERS", "STATES", "LongitudinalPrepared",
-           "SpeedAttitude", "longitudinal_state_space"]
+__all__ = ["ILLUSTRATIVE_TRUTH", "LONGITUDINAL_OUTPUTS", "NESTED_PARAMETERS", "STATES",
+           "LongitudinalPrepared", "SpeedAttitude", "longitudinal_state_space"]
 
 GRAVITY = 9.80665
 """Standard gravity [m/s^2]."""
@@ -99,6 +99,10 @@ STATES = ("alpha", "q", "airspeed", "theta")
 
 LONGITUDINAL_OUTPUTS = ("airspeed", "theta")
 """The outputs the effect adds to alpha, q and az."""
+
+ILLUSTRATIVE_TRUTH = {"CL_V": 0.1, "CD_V": 0.05, "CD_alpha": 0.4, "Cm_V": 0.02}
+"""Speed derivatives ``downwash simulate`` uses unless set: illustrative, not any aircraft's
+(with all of them zero and no thrust the phugoid is undamped and a simulation wraps round)."""
 
 NESTED_PARAMETERS = ("Z_V", "M_V", "X_V", "X_alpha")
 """Parameters of the nested form (option ``nested``), in both model forms: the total
