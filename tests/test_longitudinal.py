@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from downwash.aircraft import SEED_TRUTH, builtin_aircraft
 from downwash.cli import main
@@ -216,3 +217,37 @@ def test_cli_simulates_and_fits_the_four_state_motion(tmp_path, capsys):
     assert set(data["estimates"]) == set(TRUTH)
     for name, (value, se) in data["estimates"].items():
         assert abs(value - truth[name]) < 3 * se, (name, value, se, truth[name])
+
+
+def coverage_run(n_records: int, first_seed: int = 100, duration: float = 60.0):
+    """Fit the four-state model to simulated records: per parameter, ``(z, hits90)``.
+
+    Shared with benchmarks/coverage_longitudinal.py (its larger run). Records: the
+    seed aircraft, a 3211 of 2 deg, realistic noise on all five outputs.
+    """
+    ac, fc = builtin_aircraft("seed")
+    m = build_model("longitudinal", ac, fc, outputs=ALL)
+    z = {n: [] for n in m.parameter_names}
+    for k in range(n_records):
+        rec = simulate(m, TRUTH, input="3211", duration=duration, dt=0.05,
+                       seed=first_seed + k, amplitude_rad=np.deg2rad(2.0))
+        spec = record_spectrum(rec, (0.15, 10.0), outputs=ALL)
+        table = fit(spec, m).estimate_table()
+        for n in m.parameter_names:
+            v, se = table[n]
+            z[n].append((v - TRUTH[n]) / se)
+    return {n: np.array(v) for n, v in z.items()}
+
+
+def test_interval_coverage_over_30_records():
+    """90 % intervals (1.645 se) cover the truth inside the 99 % binomial band, each parameter.
+
+    Band for 30 records: [23, 30]; standard errors half as large as they should be give
+    about 18 of 30 and fail. Starts at the default start values, not the truth.
+    """
+    z = coverage_run(30)
+    lo = stats.binom(30, 0.9).ppf(0.005)
+    for name, v in z.items():
+        hits = int(np.sum(np.abs(v) < 1.6449))
+        assert hits >= lo, (name, hits, v)
+        assert abs(np.mean(v)) < 3.0 / np.sqrt(30) * max(1.0, np.std(v)), (name, np.mean(v))
