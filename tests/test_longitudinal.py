@@ -20,7 +20,9 @@ from downwash.models.longitudinal import (
     NESTED_PARAMETERS,
     longitudinal_state_space,
 )
+from downwash.records import data_dir, flight_file, read_any
 from downwash.records.simulate import simulate
+from downwash.spectra.band import choose_band
 from downwash.spectra.spectrum import record_spectrum
 
 ALL = ("alpha", "q", "az", "airspeed", "theta")
@@ -251,3 +253,36 @@ def test_interval_coverage_over_30_records():
         hits = int(np.sum(np.abs(v) < 1.6449))
         assert hits >= lo, (name, hits, v)
         assert abs(np.mean(v)) < 3.0 / np.sqrt(30) * max(1.0, np.std(v)), (name, np.mean(v))
+
+
+# FVSysID (Jategaonkar, "Flight Vehicle System Identification", 2nd ed., AIAA), test
+# case 4, HFB-320 on hfb320_1_10.asc: the estimates its chapter-7 mDefCase04.m lists as
+# the reference from the time-domain estimation ("parOEM"; its comment names ml_fem), not
+# the start values of the chapter-4 file (CD0 5.68e-3 ... Cm_delta_e -0.991).
+FVSYSID_HFB320 = {"CD0": 0.122688, "CD_V": -0.0644969, "CD_alpha": 0.320055,
+                  "CL0": -0.0929113, "CL_V": 0.148726, "CL_alpha": 4.32785,
+                  "Cm0": 0.111905, "Cm_V": 0.00395154, "Cm_alpha": -0.967854,
+                  "Cm_q": -34.7098, "Cm_delta_e": -1.52913}
+
+
+def test_hfb320_against_fvsysid():
+    """The four-state fit of HFB-320 beside FVSysID's estimates, within 3 of our se.
+
+    Compared: the lift slope, the moment derivatives and the speed derivatives of lift
+    and moment, which mean the same in both models. Not compared: CL0, CD0, Cm0 (trim
+    terms: the spectra start above omega = 0, where they have no response) and CD_V,
+    CD_alpha (FVSysID drives the drag with the measured thrust; here thrust is a constant,
+    so CD_V holds 2 C_D,trim as well and CD_alpha the thrust's share). 3 se: ours only,
+    the book's standard errors are not in the file.
+    """
+    path = flight_file("hfb320_1_10.asc")
+    if not path.is_file():
+        pytest.skip(f"real flight data not found ({path}); set DOWNWASH_DATA to the folder "
+                    f"holding flight/ (now {data_dir()})")
+    rec = read_any(path)
+    m = build_model("longitudinal", rec.aircraft, rec.flight, outputs=ALL)
+    band = choose_band([rec], None, outputs=("alpha", "q", "az")).band_rad_s  # as fit does
+    table = fit(record_spectrum(rec, band, outputs=ALL), m).estimate_table()
+    for name in ("CL_alpha", "Cm_alpha", "Cm_q", "Cm_delta_e", "CL_V", "Cm_V"):
+        v, se = table[name]
+        assert abs(v - FVSYSID_HFB320[name]) < 3 * se, (name, v, se, FVSYSID_HFB320[name])
