@@ -2,16 +2,27 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
+from scipy import stats
 
-from downwash.aircraft import builtin_aircraft
+from downwash.aircraft import SEED_TRUTH, builtin_aircraft
+from downwash.cli import main
 from downwash.estimation import fit
 from downwash.likelihood import SpectrumLikelihood
-from downwash.models import build_model
+from downwash.models import ShortPeriodModel, build_model
 from downwash.models.effects import EFFECTS
-from downwash.models.longitudinal import GRAVITY, longitudinal_state_space
+from downwash.models.longitudinal import (
+    GRAVITY,
+    ILLUSTRATIVE_TRUTH,
+    NESTED_PARAMETERS,
+    longitudinal_state_space,
+)
+from downwash.records import data_dir, flight_file, read_any
 from downwash.records.simulate import simulate
+from downwash.spectra.band import choose_band
 from downwash.spectra.spectrum import record_spectrum
 
 ALL = ("alpha", "q", "az", "airspeed", "theta")
@@ -46,10 +57,76 @@ def _independent_matrices(model, values):
                   [xa, 0.0, xv, -GRAVITY],
                   [0.0, 1.0, 0.0, 0.0]])
     b = np.array([[-kz * values["CL_delta_e"]], [km * values["Cm_delta_e"]], [0.0], [0.0]])
-    c = np.vstack([np.eye(4)[:2], v0 * (a[0] - [0, 1, 0, 0]) + [0, 0, GRAVITY / v0, 0],
-                   np.eye(4)[2:]])
+    # the accelerometer: the lift change alone, V0 (alpha_dot - q) in level flight
+    c = np.vstack([np.eye(4)[:2], v0 * (a[0] - [0, 1, 0, 0]), np.eye(4)[2:]])
     d = np.array([[0.0], [0.0], [v0 * b[0, 0]], [0.0], [0.0]])
     return a, b, c, d
+
+
+def _nonlinear(model, values, x, de):
+    """Non-linear wind-axis equations of motion and measurements, level trim, no thrust."""
+    ac, fc = model.aircraft, model.flight
+    v0, rho, s, m = fc.airspeed, fc.density, ac.wing_area, ac.mass
+    c, iy = ac.wing_chord, ac.pitch_inertia
+    cl_trim = m * GRAVITY / (0.5 * rho * v0**2 * s)
+    a, q, dv, th = x
+    v = v0 + dv
+    qs = 0.5 * rho * v**2 * s
+    cl = (cl_trim + values["CL_alpha"] * a + values["CL_q"] * q * c / (2 * v)
+          + values["CL_V"] * dv / v0 + values["CL_delta_e"] * de)
+    cd = values["CD_alpha"] * a + values["CD_V"] * dv / v0
+    cm = (values["Cm_alpha"] * a + values["Cm_q"] * q * c / (2 * v) + values["Cm_V"] * dv / v0
+          + values["Cm_delta_e"] * de)
+    gamma = th - a
+    gamma_dot = qs * cl / (m * v) - GRAVITY * np.cos(gamma) / v
+    xdot = np.array([q - gamma_dot, qs * c * cm / iy,
+                     -qs * cd / m - GRAVITY * np.sin(gamma), q])
+    # specific force along -lift (the accelerometer, stability axes), from its trim value
+    y = np.array([a, q, -qs * cl / m + GRAVITY, dv, th])
+    return xdot, y
+
+
+def test_state_space_is_the_linearised_nonlinear_motion(seed):
+    """A, B, C, D against central differences of the non-linear equations (independent)."""
+    ac, fc = seed
+    m = build_model("longitudinal", ac, fc, outputs=ALL)
+    a, b, c, d = longitudinal_state_space(m, _theta(m))
+    eps = 1e-6
+    an, cn = np.zeros((4, 4)), np.zeros((5, 4))
+    for i in range(4):
+        e = np.zeros(4)
+        e[i] = eps
+        (fp, yp), (fm, ym) = _nonlinear(m, TRUTH, e, 0.0), _nonlinear(m, TRUTH, -e, 0.0)
+        an[:, i], cn[:, i] = (fp - fm) / (2 * eps), (yp - ym) / (2 * eps)
+    (fp, yp), (fm, ym) = (_nonlinear(m, TRUTH, np.zeros(4), s * eps) for s in (1, -1))
+    np.testing.assert_allclose(a, an, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(c, cn, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(b[:, 0], (fp - fm) / (2 * eps), rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(d[:, 0], (yp - ym) / (2 * eps), rtol=1e-6, atol=1e-8)
+
+
+def test_nested_form_is_the_short_period_model_at_zero(seed):
+    ac, fc = seed
+    rec = simulate(build_model("longitudinal", ac, fc, outputs=ALL), TRUTH, input="3211",
+                   duration=40.0, dt=0.05, seed=3)
+    spec = record_spectrum(rec, (0.2, 10.0), outputs=("alpha", "q", "az"))
+    sp = build_model("quasi-steady", ac, fc)
+    nested = ShortPeriodModel(ac, fc, ["speed-attitude"],
+                              effect_options={"speed-attitude": {"nested": True}})
+    assert nested.parameter_names[6:] == NESTED_PARAMETERS
+    th0 = _theta(sp)
+    lk0 = SpectrumLikelihood(spec, sp, noise="known", noise_psd=np.ones(3))
+    lk1 = SpectrumLikelihood(spec, nested, noise="known", noise_psd=np.ones(3))
+    for row in ((-0.02, 3.0), (-0.5, 40.0)):  # any airspeed row: alpha, q, az do not see it
+        th1 = np.concatenate([th0, [0.0, 0.0, *row]])[None]
+        np.testing.assert_allclose(lk1.predict(th1), lk0.predict(th0[None]), atol=1e-12)
+        np.testing.assert_allclose(lk1.residual_sums(th1), lk0.residual_sums(th0[None]))
+    moved = np.concatenate([th0, [-0.01, 0.0, -0.02, 3.0]])[None]
+    assert np.max(np.abs(lk1.predict(moved) - lk0.predict(th0[None]))) > 1e-3
+    with pytest.raises(Exception, match="nested"):
+        ShortPeriodModel(ac, fc, ["speed-attitude"],
+                         effect_options={"speed-attitude": {"nested": True,
+                                                            "flight_path_angle": 0.05}})
 
 
 def test_registered_and_named(seed):
@@ -123,3 +200,89 @@ def test_simulated_recovery_and_coverage(seed):
         assert abs(est[0] - TRUTH["Cm_alpha"]) < 0.05
     z = np.array(z)
     assert np.mean(np.abs(z) < 2.5) >= 0.85  # intervals cover the truth
+
+
+
+def test_cli_simulates_and_fits_the_four_state_motion(tmp_path, capsys):
+    """downwash simulate --model longitudinal -> fit: every estimate within 3 se of the truth."""
+    rec = tmp_path / "four.csv"
+    assert main(["simulate", "--model", "longitudinal", "--input", "3211", "--duration", "60",
+                 "--dt", "0.05", "--seed", "4", "--out", str(rec)]) == 0
+    header = rec.read_text().splitlines()[0]
+    assert "airspeed [m/s]" in header and "theta [rad]" in header
+    capsys.readouterr()
+    assert main(["fit", str(rec), "--model", "longitudinal", "--noise-model", "white",
+                 "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data["fit_error"]) >= set(ALL)
+    truth = {**ILLUSTRATIVE_TRUTH, **SEED_TRUTH}
+    assert set(data["estimates"]) == set(TRUTH)
+    for name, (value, se) in data["estimates"].items():
+        assert abs(value - truth[name]) < 3 * se, (name, value, se, truth[name])
+
+
+def coverage_run(n_records: int, first_seed: int = 100, duration: float = 60.0):
+    """Fit the four-state model to simulated records: per parameter, ``(z, hits90)``.
+
+    Shared with benchmarks/coverage_longitudinal.py (its larger run). Records: the
+    seed aircraft, a 3211 of 2 deg, realistic noise on all five outputs.
+    """
+    ac, fc = builtin_aircraft("seed")
+    m = build_model("longitudinal", ac, fc, outputs=ALL)
+    z = {n: [] for n in m.parameter_names}
+    for k in range(n_records):
+        rec = simulate(m, TRUTH, input="3211", duration=duration, dt=0.05,
+                       seed=first_seed + k, amplitude_rad=np.deg2rad(2.0))
+        spec = record_spectrum(rec, (0.15, 10.0), outputs=ALL)
+        table = fit(spec, m).estimate_table()
+        for n in m.parameter_names:
+            v, se = table[n]
+            z[n].append((v - TRUTH[n]) / se)
+    return {n: np.array(v) for n, v in z.items()}
+
+
+def test_interval_coverage_over_30_records():
+    """90 % intervals (1.645 se) cover the truth inside the 99 % binomial band, each parameter.
+
+    Band for 30 records: [23, 30]; standard errors half as large as they should be give
+    about 18 of 30 and fail. Starts at the default start values, not the truth.
+    """
+    z = coverage_run(30)
+    lo = stats.binom(30, 0.9).ppf(0.005)
+    for name, v in z.items():
+        hits = int(np.sum(np.abs(v) < 1.6449))
+        assert hits >= lo, (name, hits, v)
+        assert abs(np.mean(v)) < 3.0 / np.sqrt(30) * max(1.0, np.std(v)), (name, np.mean(v))
+
+
+# FVSysID (Jategaonkar, "Flight Vehicle System Identification", 2nd ed., AIAA), test
+# case 4, HFB-320 on hfb320_1_10.asc: the estimates its chapter-7 mDefCase04.m lists as
+# the reference from the time-domain estimation ("parOEM"; its comment names ml_fem), not
+# the start values of the chapter-4 file (CD0 5.68e-3 ... Cm_delta_e -0.991).
+FVSYSID_HFB320 = {"CD0": 0.122688, "CD_V": -0.0644969, "CD_alpha": 0.320055,
+                  "CL0": -0.0929113, "CL_V": 0.148726, "CL_alpha": 4.32785,
+                  "Cm0": 0.111905, "Cm_V": 0.00395154, "Cm_alpha": -0.967854,
+                  "Cm_q": -34.7098, "Cm_delta_e": -1.52913}
+
+
+def test_hfb320_against_fvsysid():
+    """The four-state fit of HFB-320 beside FVSysID's estimates, within 3 of our se.
+
+    Compared: the lift slope, the moment derivatives and the speed derivatives of lift
+    and moment, which mean the same in both models. Not compared: CL0, CD0, Cm0 (trim
+    terms: the spectra start above omega = 0, where they have no response) and CD_V,
+    CD_alpha (FVSysID drives the drag with the measured thrust; here thrust is a constant,
+    so CD_V holds 2 C_D,trim as well and CD_alpha the thrust's share). 3 se: ours only,
+    the book's standard errors are not in the file.
+    """
+    path = flight_file("hfb320_1_10.asc")
+    if not path.is_file():
+        pytest.skip(f"real flight data not found ({path}); set DOWNWASH_DATA to the folder "
+                    f"holding flight/ (now {data_dir()})")
+    rec = read_any(path)
+    m = build_model("longitudinal", rec.aircraft, rec.flight, outputs=ALL)
+    band = choose_band([rec], None, outputs=("alpha", "q", "az")).band_rad_s  # as fit does
+    table = fit(record_spectrum(rec, band, outputs=ALL), m).estimate_table()
+    for name in ("CL_alpha", "Cm_alpha", "Cm_q", "Cm_delta_e", "CL_V", "Cm_V"):
+        v, se = table[name]
+        assert abs(v - FVSYSID_HFB320[name]) < 3 * se, (name, v, se, FVSYSID_HFB320[name])
