@@ -109,3 +109,27 @@ def test_score_false_alarms_at_most_nominal_and_power_under_the_coupling(seed):
     for k in (4, 5):
         coupled = score_speed_attitude(_state(seed, _coupled(seed, k)))
         assert coupled["k"] == 1 and coupled["p_value"] < 1e-6
+
+
+def test_a_refit_that_loses_identifiability_earns_nothing():
+    """_decide rejects a refit whose Fisher information is singular in parameters the current
+    model identified, however much it raises the likelihood; a collinearity the current model
+    already had does not count against it."""
+    from types import SimpleNamespace
+
+    from downwash.diagnose.document import Trial
+    from downwash.diagnose.loop import _decide
+
+    def trial(collinear, name="speed-attitude"):
+        fit = SimpleNamespace(collinear=collinear, success=True)
+        return Trial(score={"effect": name}, state=SimpleNamespace(fit=fit), lr=500.0,
+                     p_lr=1e-100, dbic=-400.0, k=6, range=None)
+
+    current = SimpleNamespace(fit=SimpleNamespace(collinear=()))
+    verdicts = {}
+    assert _decide([trial(("CL_alpha", "CD_alpha"))], current, 3, 0.001, 1, verdicts) is None
+    assert "CL_alpha, CD_alpha not separately identifiable" in verdicts["speed-attitude"]["reason"]
+    win = _decide([trial(())], current, 3, 0.001, 1, {})
+    assert win is not None and win.effect == "speed-attitude"
+    already = SimpleNamespace(fit=SimpleNamespace(collinear=("CL_q",)))
+    assert _decide([trial(("CL_q",))], already, 3, 0.001, 1, {}) is not None

@@ -153,6 +153,24 @@ def test_attas_offset_improves_the_prediction_of_the_other_maneuver():
     assert v["error_after"]["fit_percent"]["alpha"] > v["error_before"]["fit_percent"]["alpha"]
 
 
+def test_attas_diagnose_never_ends_unidentifiable():
+    """ATTAS maneuver 2 holds airspeed and theta: the speed-attitude candidate is scored, but
+    on 25 s its refit on alpha, q and az alone does not identify the drag slope apart from
+    the lift slope (singular information, or too few in the likelihood ratio once its two
+    extra end states per maneuver are counted): it must be rejected and the final model
+    identified."""
+    _, second = _attas_records()
+    res = diagnose([second], "quasi-steady")
+    data = res.to_json()
+    assert not res.final_fit.collinear
+    assert "speed-attitude" not in res.effects_found
+    reasons = {r["effect"]: r["reason"] for r in data["rejected"]}
+    assert ("not separately identifiable" in reasons["speed-attitude"]
+            or "does not earn its 6 parameter(s)" in reasons["speed-attitude"])
+    for name, (value, se) in data["final"]["estimates"].items():
+        assert np.isfinite(se) and se < 10 * max(1.0, abs(value)), (name, value, se)
+
+
 def test_twin_otter_diagnose_every_step_earns_its_parameters():
     (path,) = _need(TOTTER)
     res = diagnose([read_any(path)], "quasi-steady")

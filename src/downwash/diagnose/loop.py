@@ -295,7 +295,7 @@ def _step(state: State, analysis: dict, setup: _Setup, step: int, verdicts: dict
     if stop:
         return stop
     trials = _refit_best(state, scores.usable, setup, step, verdicts)
-    win = _decide(trials, scores.n_scored, setup.alpha, step, verdicts)
+    win = _decide(trials, state, scores.n_scored, setup.alpha, step, verdicts)
     if win is None:
         return "no candidate earns its parameters"
     new_analysis = residual_analysis(win.state, setup.records)
@@ -377,7 +377,7 @@ def _refit_best(state: State, usable: Sequence[dict], setup: _Setup, step: int,
         except (ModelError, SettingsError, np.linalg.LinAlgError) as exc:
             verdicts[c] = {"effect": c, "step": step, "reason": f"refit failed: {exc}"}
             continue
-        k_eff = max(1, new.n_params - state.n_params)
+        k_eff = max(1, new.n_params - state.n_params + _end_states(new) - _end_states(state))
         lr = 2.0 * (new.fit.loglik - state.fit.loglik)
         p_lr = float(stats.chi2.sf(max(lr, 0.0), k_eff))
         dbic = -lr + k_eff * math.log(state.n_obs)
@@ -386,15 +386,35 @@ def _refit_best(state: State, usable: Sequence[dict], setup: _Setup, step: int,
     return trials
 
 
-def _decide(trials: Sequence[Trial], n_scored: int, alpha: float, step: int,
+def _end_states(state: State) -> int:
+    """Profiled end states of the state's fit (two per maneuver, four with speed-attitude)."""
+    return sum(getattr(lk.prepared, "n_end_states", 2) for lk in state.fit.likelihoods
+               if lk.spectrum.end_terms)
+
+
+def _newly_collinear(trial: Trial, state: State) -> tuple[str, ...]:
+    """Parameters the trial leaves unidentifiable that the current model identified."""
+    return tuple(n for n in trial.state.fit.collinear if n not in state.fit.collinear)
+
+
+def _decide(trials: Sequence[Trial], state: State, n_scored: int, alpha: float, step: int,
             verdicts: dict) -> Trial | None:
-    """The refit that earns its parameters with the lowest BIC, or None."""
+    """The refit that earns its parameters with the lowest BIC, or None.
+
+    A refit that leaves parameters unidentifiable (a singular Fisher information)
+    that the current model identified earns nothing, whatever its likelihood.
+    """
     eligible = []
     for t in trials:
         c = t.effect
         p_adj = min(1.0, t.p_lr * n_scored)
+        lost = _newly_collinear(t, state)
         if t.range:
             verdicts[c] = {"effect": c, "step": step, "reason": t.range}
+        elif lost:
+            verdicts[c] = {"effect": c, "step": step,
+                           "reason": (f"leaves {', '.join(lost)} not separately identifiable "
+                                      "from these outputs (singular Fisher information)")}
         elif not t.state.fit.success:
             verdicts[c] = {"effect": c, "step": step, "reason": "refit did not converge"}
         elif t.dbic >= 0 or p_adj >= alpha:
