@@ -217,3 +217,37 @@ def test_cli_each_one_line_errors(two_csv, tmp_path, capsys):
         err = capsys.readouterr().err
         assert len(err.strip().splitlines()) == 1 and words in err, err
     assert (other / "keep.txt").is_file()
+
+
+def test_random_effects_by_hand():
+    """DerSimonian-Laird on the three estimates above, in exact fractions."""
+    from fractions import Fraction as F
+
+    s = scatter_statistics([1.0, 2.0, 4.0], [0.5, 1.0, 2.0])
+    w = [F(4), F(1), F(1, 4)]
+    tau2 = (F(8, 3) - 2) / (sum(w) - sum(x * x for x in w) / sum(w))  # = 1/3
+    assert tau2 == F(1, 3)
+    w_re = [1 / (1 / wi + tau2) for wi in w]
+    mean = sum(wi * x for wi, x in zip(w_re, (1, 2, 4), strict=True)) / sum(w_re)
+    assert s["between_maneuver_sd"] == pytest.approx(math.sqrt(1 / 3))
+    assert s["random_effects_mean"] == pytest.approx(float(mean))
+    assert s["random_effects_se"] == pytest.approx(1 / math.sqrt(float(sum(w_re))))
+    assert s["birge_ratio"] == pytest.approx(math.sqrt(4 / 3))
+    agree = scatter_statistics([1.0, 1.01], [0.1, 0.1])  # less scatter than the errors say
+    assert agree["between_maneuver_sd"] == 0.0
+    assert agree["random_effects_se"] == pytest.approx(agree["weighted_mean_se"])
+
+
+def test_random_effects_recover_a_known_between_maneuver_scatter():
+    """60 'maneuvers' whose true values scatter with sd 0.3 about 2, each measured with its
+    own error: tau comes back near 0.3 and the pooled interval holds the centre."""
+    rng = np.random.default_rng(11)
+    hits, taus = 0, []
+    for _ in range(200):
+        errors = rng.uniform(0.1, 0.4, 60)
+        values = 2.0 + rng.normal(0, 0.3, 60) + rng.normal(0, errors)
+        s = scatter_statistics(values, errors)
+        taus.append(s["between_maneuver_sd"])
+        hits += abs(s["random_effects_mean"] - 2.0) < 1.96 * s["random_effects_se"]
+    assert np.mean(taus) == pytest.approx(0.3, rel=0.1)
+    assert 180 <= hits <= 199  # 95 % intervals: binomial(200, 0.95) 99 % band ~ [183, 197]

@@ -132,6 +132,14 @@ def _print_each(data: dict) -> None:
             if "pairs" in c:
                 print(f"  {name} d: " + ", ".join(f"#{i + 1}-#{j + 1} {d:+.2f}"
                                                   for i, j, d in c["pairs"]))
+    pooled = [(name, c) for name, c in data["consistency"].items() if "birge_ratio" in c]
+    if pooled:
+        print("pooled with the between-maneuver scatter (random effects, DerSimonian-Laird):")
+        print(f"{'parameter':<12}{'unit':<7}{'Birge ratio':>12}{'between sd':>12}{'pooled':>24}")
+        for name, c in pooled:
+            mean = f"{c['random_effects_mean']:.5g} +/- {c['random_effects_se']:.2g}"
+            print(f"{name:<12}{c['unit']:<7}{c['birge_ratio']:>12.2f}"
+                  f"{c['between_maneuver_sd']:>12.3g}{mean:>24}")
     if data["shared_effect_parameters"]:
         print("parameters of effects every run added (not in the verdict):")
         _print_table(data["shared_effect_parameters"], len(each))

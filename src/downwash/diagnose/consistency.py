@@ -19,6 +19,13 @@ Scatter
     weighted mean ``xbar = sum(x_i / s_i^2) / sum(1 / s_i^2)``, chi-square
     with ``n - 1`` degrees of freedom under the same hypothesis; its upper-tail
     p-value. For two maneuvers ``chi2 = d_12^2``.
+Pooled
+    Where the scatter exceeds the errors, the DerSimonian-Laird between-maneuver
+    variance ``tau^2 = max(0, (chi2 - (n - 1)) / (sum w - sum w^2 / sum w))``
+    (``w = 1 / s^2``) and the random-effects mean with weights
+    ``1 / (s_i^2 + tau^2)``: the answer a flight tester gives from repeats,
+    whose error includes what the repeats show and each maneuver's own errors
+    do not (with two maneuvers tau is itself very uncertain).
 
 The maneuvers *agree* when every base derivative's ``|d_ij|`` is at most
 2.5 (:data:`AGREEMENT_SE`). Parameters of effects that every run added
@@ -100,8 +107,14 @@ def scatter_statistics(values: Sequence[float], errors: Sequence[float]) -> dict
         ``weighted_mean`` (inverse-variance weighted), ``weighted_mean_se``,
         ``chi2`` (``sum (x_i - xbar)^2 / s_i^2``), ``dof`` (``n - 1``),
         ``p_value`` (chi-square upper tail), ``pairs`` (``[i, j, d_ij]`` for
-        ``i < j``, ``d_ij = (x_i - x_j) / sqrt(s_i^2 + s_j^2)``) and
-        ``max_abs_difference_se`` (the largest ``|d_ij|``).
+        ``i < j``, ``d_ij = (x_i - x_j) / sqrt(s_i^2 + s_j^2)``),
+        ``max_abs_difference_se`` (the largest ``|d_ij|``), ``birge_ratio``
+        (``sqrt(chi2 / dof)``: the factor the stated errors would need),
+        ``between_maneuver_sd`` (DerSimonian-Laird ``tau``: the scatter beyond
+        the stated errors, 0 when there is none) and the random-effects
+        ``random_effects_mean`` and ``random_effects_se`` (weights
+        ``1 / (s_i^2 + tau^2)``): the pooled answer when the maneuvers differ
+        by more than their errors say.
 
     Raises
     ------
@@ -128,9 +141,16 @@ def scatter_statistics(values: Sequence[float], errors: Sequence[float]) -> dict
     dof = x.size - 1
     pairs = [[i, j, float((x[i] - x[j]) / math.hypot(s[i], s[j]))]
              for i in range(x.size) for j in range(i + 1, x.size)]
+    # DerSimonian-Laird: the between-maneuver variance the scatter asks for beyond the errors
+    tau2 = max(0.0, (chi2 - dof) / (np.sum(w) - np.sum(w**2) / np.sum(w)))
+    w_re = 1.0 / (s**2 + tau2)
     return {"weighted_mean": mean, "weighted_mean_se": float(1.0 / math.sqrt(np.sum(w))),
             "chi2": chi2, "dof": dof, "p_value": float(stats.chi2.sf(chi2, dof)),
-            "max_abs_difference_se": max(abs(p[2]) for p in pairs), "pairs": pairs}
+            "max_abs_difference_se": max(abs(p[2]) for p in pairs), "pairs": pairs,
+            "birge_ratio": float(math.sqrt(chi2 / dof)),
+            "between_maneuver_sd": float(math.sqrt(tau2)),
+            "random_effects_mean": float(np.sum(w_re * x) / np.sum(w_re)),
+            "random_effects_se": float(1.0 / math.sqrt(np.sum(w_re)))}
 
 
 def _parameter_consistency(name: str, estimates: Sequence[Sequence[float]]) -> dict:
@@ -345,6 +365,16 @@ def consistency_markdown(result: ConsistencyResult,
         lines += [f"- {name}: " + ", ".join(f"#{i + 1}-#{j + 1} {dij:+.2f}"
                                            for i, j, dij in c["pairs"])
                   for name, c in d["consistency"].items() if "pairs" in c]
+    lines += ["", "## Pooled over the maneuvers", "",
+              "Random effects (DerSimonian-Laird): where the scatter exceeds the stated errors, "
+              "the between-maneuver sd tau widens every maneuver's error to sqrt(s^2 + tau^2) "
+              "before pooling; the Birge ratio sqrt(chi2 / dof) is the factor the stated "
+              "errors would need.", "",
+              "| parameter | unit | Birge ratio | between-maneuver sd | pooled |",
+              "|---|---|---|---|---|"]
+    lines += [f"| {name} | {c['unit']} | {c['birge_ratio']:.2f} | {c['between_maneuver_sd']:.3g}"
+              f" | {_pm(c['random_effects_mean'], c['random_effects_se'])} |"
+              for name, c in d["consistency"].items() if "birge_ratio" in c]
     if d["shared_effect_parameters"]:
         lines += ["", "## Parameters of effects every run added (not in the verdict)", ""]
         lines += _table_lines(d["shared_effect_parameters"], n)
