@@ -184,3 +184,24 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert err.startswith("downwash design: error:") and "\n" not in err
     assert main(["design", "--prior", "seed-weak", "--amplitude", "-1", "--out", out]) == 2
     assert "--amplitude" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("aircraft", "model", "prior"), [
+    ("totter", "quasi-steady", "totter-quasi-steady"),
+    ("attas", "quasi-steady", "attas-quasi-steady"),
+    ("attas", "unsteady-downwash", None)])
+def test_cli_designs_for_the_shipped_aircraft(tmp_path, capsys, aircraft, model, prior):
+    """The shipped aircraft files carry a [flight] table: design needs no file of the user's."""
+    if prior is None:  # the model's default prior, as `downwash prior` writes it
+        prior = str(tmp_path / "prior.toml")
+        assert main(["prior", "--aircraft", aircraft, "--model", model, "--out", prior]) == 0
+        capsys.readouterr()
+    out = tmp_path / "input.csv"
+    assert main(["design", "--aircraft", aircraft, "--model", model, "--prior", prior,
+                 "--duration", "12", "--draws", "4", "--out", str(out), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    designed, baseline = data["expected_sd"]["designed"], data["expected_sd"]["3211"]
+    assert all(designed[t] < baseline[t] for t in data["targets"])
+    flight = tmp_path / "flight.csv"
+    assert main(["simulate", "--aircraft", aircraft, "--model", model, "--input", str(out),
+                 "--out", str(flight)]) == 0

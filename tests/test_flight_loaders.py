@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 import scipy.io
 
-from downwash.aircraft import STANDARD_GRAVITY
+from downwash.aircraft import STANDARD_GRAVITY, load_aircraft
+from downwash.cli.common import aircraft_for
 from downwash.errors import RecordError
 from downwash.records import Record, flight_file, read_any, read_fvsysid, read_sidpac, write_record
 
@@ -150,3 +151,22 @@ def test_non_records_are_refused(name):
     path = require(name)
     with pytest.raises(RecordError, match="not a SIDPAC or FVSysID flight record"):
         read_any(path)
+
+
+@pytest.mark.parametrize(("name", "file"), [("totter", "totter_lon_020213f1_018.mat"),
+                                            ("attas", "fAttasElv1.mat")])
+def test_shipped_aircraft_flight_is_its_reference_records_mean(name, file):
+    """The [flight] table of a shipped aircraft file: the mean condition of its record."""
+    rec = read_any(require(file))
+    _, flight = load_aircraft(name)
+    assert flight.airspeed == pytest.approx(rec.flight.airspeed, rel=2e-4)
+    assert flight.density == pytest.approx(rec.flight.density, rel=5e-4)
+
+
+def test_a_record_flies_its_own_condition_with_a_shipped_aircraft():
+    """totter_lon_data.mat is another flight condition than totter.toml's [flight]."""
+    rec = read_any(require("totter_lon_data.mat"))
+    _, reference = load_aircraft("totter")
+    assert abs(rec.flight.airspeed - reference.airspeed) > 1.0
+    aircraft, flight = aircraft_for([rec], "totter")
+    assert aircraft.name == "DHC-6 Twin Otter" and flight == rec.flight

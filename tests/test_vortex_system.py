@@ -194,7 +194,8 @@ def test_geometry_table_is_read_and_checked():
 @pytest.mark.parametrize("name", ["totter", "attas"])
 def test_shipped_aircraft_files_resolve_and_give_the_constants(name):
     ac, flight = load_aircraft(name)
-    assert flight is None and ac.tail_arm > 0 and ac.span > 0 and ac.mass > 0
+    assert flight.airspeed > 0 and flight.density > 0  # its reference record's: test_flight_loaders
+    assert ac.tail_arm > 0 and ac.span > 0 and ac.mass > 0
     dw = downwash_constants_of(ac)
     assert 0.2 < dw.deda < 0.6 and dw.F > 0 and dw.G > 0 and dw.H > 0
     model = build_model("unsteady-downwash", ac, FC)

@@ -24,7 +24,9 @@ layout of a flight record's sidecar::
 
 The shipped aircraft ``totter`` and ``attas`` (package data
 ``downwash/data/aircraft/*.toml``, sources in their comments) and ``seed``
-are loaded by name.
+are loaded by name. The ``[flight]`` table of a shipped file is the mean
+condition of its reference record (for ``simulate``, ``design``, ``prior``);
+commands given records fly each record's own condition.
 
     [flight]
     airspeed = 47.5         # [m/s]
@@ -53,6 +55,7 @@ __all__ = [
     "STANDARD_GRAVITY",
     "builtin_aircraft",
     "builtin_names",
+    "is_shipped",
     "load_aircraft",
     "parse_aircraft",
 ]
@@ -201,8 +204,18 @@ SEED_FUSELAGE_CM_ALPHA = 0.30
 
 _BUILTIN = {"seed": (_SEED_AIRCRAFT, _SEED_FLIGHT)}
 # Aircraft files shipped as package data (src/downwash/data/aircraft/NAME.toml), with
-# their sources in comments; they give no flight condition (it comes from the record).
+# their sources in comments. Their [flight] table is the condition of the record the
+# numbers come from: a reference for simulate, design and prior; a record flies its own.
 _SHIPPED_FILES = ("totter", "attas")
+
+
+def is_shipped(spec: str | Path) -> bool:
+    """Whether ``spec`` names a shipped aircraft file (``totter``, ``attas``).
+
+    The ``[flight]`` table of a shipped file is the flight condition of its
+    reference record; a command given records flies each record's own.
+    """
+    return isinstance(spec, str) and spec in _SHIPPED_FILES
 
 
 def builtin_names() -> tuple[str, ...]:

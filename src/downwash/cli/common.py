@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from downwash._files import json_text
-from downwash.aircraft import Aircraft, FlightCondition, load_aircraft
+from downwash.aircraft import Aircraft, FlightCondition, is_shipped, load_aircraft
 from downwash.diagnose.refit import refit_drift
 from downwash.diagnose.state import BIAS, State, drift_name, fit_model, spectra_of
 from downwash.errors import RecordError, SettingsError
@@ -348,6 +348,10 @@ def aircraft_for(records: Sequence[Record], spec: str | None
                  ) -> tuple[Aircraft, FlightCondition]:
     """The aircraft and flight condition: from ``--aircraft`` (``spec``), else the first record.
 
+    A shipped aircraft (:func:`downwash.aircraft.is_shipped`) flies the first
+    record's own flight condition; an aircraft file's ``[flight]`` table wins
+    over the record's.
+
     Raises
     ------
     SettingsError
@@ -355,8 +359,9 @@ def aircraft_for(records: Sequence[Record], spec: str | None
     """
     if spec is not None:
         aircraft, flight = load_aircraft(spec)
-        if flight is None:
-            flight = records[0].flight if records else None
+        own = records[0].flight if records else None
+        if flight is None or (is_shipped(spec) and own is not None):
+            flight = own  # a shipped aircraft's [flight] is its reference record's
     else:
         aircraft, flight = records[0].aircraft, records[0].flight
         if aircraft is None:

@@ -86,7 +86,8 @@ def register(sub) -> None:
     d = sub.add_parser("design", help="design the elevator input that best determines chosen "
                        "parameters under the prior (Bayesian Ds-optimal)")
     d.add_argument("--aircraft", default="seed",
-                   help="built-in name (seed) or TOML file with a [flight] table (default seed)")
+                   help="built-in name (seed, totter, attas) or TOML file with a [flight] table "
+                        "(default seed)")
     d.add_argument("--model", default="unsteady-downwash",
                    help=model_help() + " (default unsteady-downwash)")
     d.add_argument("--prior", required=True,

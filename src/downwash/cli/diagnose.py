@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from downwash._files import check_report_folder
-from downwash.aircraft import load_aircraft
+from downwash.aircraft import is_shipped, load_aircraft
 from downwash.cli.common import (
     NOISE_MODEL_CHOICES,
     aircraft_for,
@@ -148,7 +148,8 @@ def _each_aircraft(records, spec: str | None) -> tuple:
         aircraft_for([r], spec)
     if spec is None:
         return None, None
-    return load_aircraft(spec)  # a flight condition of None: each record's own
+    aircraft, flight = load_aircraft(spec)  # a flight condition of None: each record's own
+    return aircraft, None if is_shipped(spec) else flight
 
 
 def _cmd_each(args, records, quiet: bool, progress) -> int:
