@@ -8,6 +8,7 @@ results of different records; likely unit and sign mistakes are errors unless
 the user's umask; ``--version`` and bare ``downwash`` work.
 """
 
+import json
 import os
 import stat
 
@@ -20,7 +21,7 @@ from downwash.cli.common import TABLE_WIDTH, format_table, setup_model
 from downwash.cli.main import build_parser
 from downwash.diagnose.refit import refit_drift
 from downwash.diagnose.state import State, fit_model, spectra_of
-from downwash.models import build_model
+from downwash.models import build_model, parameter_units
 from downwash.models.effects import EFFECTS, describe_effects
 from downwash.records import read_record, write_record
 from downwash.records.record import plausibility
@@ -206,3 +207,32 @@ def test_format_table_splits_wide_tables_and_keeps_headers():
     text = format_table(headers, rows, keep=2)
     assert max(len(line) for line in text.splitlines()) <= TABLE_WIDTH
     assert all(h in text for h in headers) and text.count("CL_delta_e") >= 2
+
+
+def test_json_documents_carry_units_and_keep_their_keys(capsys, record_path):
+    """fit --json and diagnose --json: a ``units`` mapping beside the keys they had."""
+    rc, out, err = run(capsys, "fit", record_path, "--model", "quasi-steady+bias", "--json")
+    assert rc == 0, err
+    data = json.loads(out)
+    for key in ("model", "estimates", "standard_errors_corrected", "free", "fixed", "ties",
+                "correlation", "band_rad_s", "n_frequencies", "loglik", "noise_psd",
+                "noise_model", "records", "fit_error", "derivatives", "drift"):
+        assert key in data
+    units = data["units"]
+    named = [*data["estimates"], *data["drift"], *data["derivatives"]["dimensional"]]
+    assert set(named) <= set(units) and all(units[n] for n in named)
+    # the units of the model tables (BASE_UNITS, the effects' declarations)
+    assert (units["CL_alpha"], units["M_alpha"], units["Z_q"]) == ("1/rad", "1/s^2", "-")
+    assert (units["drift_q"], units["drift_az"]) == ("rad/s^2", "m/s^3")
+    rc, out, err = run(capsys, "diagnose", record_path, "--model", "quasi-steady", "--json",
+                       "--max-steps", "1", "--quiet")
+    assert rc == 0, err
+    data = json.loads(out)
+    for stage in ("baseline", "final"):
+        doc = data[stage]
+        assert set(doc["estimates"]) <= set(doc["units"])
+        assert all(doc["units"][n] for n in doc["estimates"])
+    assert set(data["final"]["units"]) <= set(data["units"])
+    for effect in data.get("marginalised", {}).get("effects", []):
+        assert set(effect["parameters"]) <= set(data["units"])
+    assert parameter_units(["drift_q[m1]", "CL_q"]) == {"drift_q[m1]": "rad/s^2", "CL_q": "1/rad"}

@@ -49,7 +49,7 @@ from downwash.demo import run_demo
 from downwash.diagnose.prior import default_prior_text, sampled_parameters
 from downwash.errors import DownwashError, RecordError, SettingsError
 from downwash.estimation import fit
-from downwash.models import build_model, parameter_unit
+from downwash.models import build_model, document_units, parameter_unit
 from downwash.models.effects import describe_effects
 from downwash.models.forms import derivative_forms
 from downwash.paper import reproduce, reproduce_markdown
@@ -169,6 +169,7 @@ def cmd_fit(args) -> int:
     data["derivatives"] = derivative_forms(model, data["estimates"])
     if setup.drift:
         data["drift"] = {n: list(v) for n, v in setup.drift.items()}
+    data["units"] = document_units(data)
     check_lift_slope(data["estimates"], force=args.force)
     if args.json:
         print_json(data)

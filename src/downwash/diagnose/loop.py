@@ -40,7 +40,7 @@ from downwash.diagnose.state import (
 )
 from downwash.errors import ModelError, SettingsError
 from downwash.estimation import FitResult, fit
-from downwash.models import ShortPeriodModel, build_model
+from downwash.models import ShortPeriodModel, build_model, document_units, parameter_units
 from downwash.models.forms import derivative_forms
 from downwash.spectra.band import BandChoice, choose_band
 from downwash.spectra.spectrum import Spectrum
@@ -438,6 +438,14 @@ def _result(setup: _Setup, baseline: State, baseline_doc: dict, state: State, an
                       "n_observations": state.n_obs}}
     if marginal is not None:
         data["marginalised"] = marginal.to_json(estimate_table(state))
+    for doc in (baseline_doc, final_doc):
+        doc["units"] = document_units(doc)
+    marginalised = data.get("marginalised", {})
+    data["units"] = parameter_units(
+        [*baseline_doc["units"], *final_doc["units"],
+         *(n for s in steps for n in s.get("parameters") or {}),
+         *(n for e in marginalised.get("effects", []) for n in e.get("parameters") or {}),
+         *(marginalised.get("conditional_estimates") or {})])
     histories = {"baseline": state_histories(baseline, setup.records),
                  "final": state_histories(state, setup.records)}
     val_hist = _validate(setup, baseline, state, data) if setup.validate else None

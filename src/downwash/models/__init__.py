@@ -26,7 +26,9 @@ from downwash.models.base import (
     OUTPUTS,
     ShortPeriodModel,
     build_model,
+    document_units,
     parameter_unit,
+    parameter_units,
 )
 from downwash.models.bias import Bias  # registers the bias effect
 from downwash.models.fast import PreparedModel
@@ -52,5 +54,7 @@ __all__ = [
     "Terms",
     "build_model",
     "derivative_forms",
+    "document_units",
     "parameter_unit",
+    "parameter_units",
 ]

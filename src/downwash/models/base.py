@@ -41,7 +41,7 @@ walkers.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -63,7 +63,9 @@ __all__ = [
     "OUTPUTS",
     "ShortPeriodModel",
     "build_model",
+    "document_units",
     "parameter_unit",
+    "parameter_units",
 ]
 
 OUTPUTS = ("alpha", "q", "az")
@@ -391,6 +393,46 @@ def parameter_unit(name: str) -> str:
         if name in cls.units:
             return cls.units[name]
     return ""
+
+
+def parameter_units(names: Iterable[str]) -> dict[str, str]:
+    """The unit of each named parameter, for a result document's ``units`` mapping.
+
+    Parameters
+    ----------
+    names : iterable of str
+        Parameter names; a ``[maneuver]`` suffix (``drift_q[m1]``) is ignored
+        for the unit.
+
+    Returns
+    -------
+    dict
+        ``name -> unit`` in the order first seen (``"-"`` for dimensionless,
+        ``""`` where no base table or effect declares one).
+    """
+    return {n: parameter_unit(n.split("[", 1)[0]) for n in dict.fromkeys(names)}
+
+
+def document_units(doc: Mapping) -> dict[str, str]:
+    """Units of every parameter a fit document names.
+
+    Reads the keys of ``estimates``, ``drift`` and of ``derivatives``'
+    ``dimensional`` and ``nondimensional`` tables (where present).
+
+    Parameters
+    ----------
+    doc : mapping
+        A ``fit --json`` document or a diagnose stage (``baseline``, ``final``).
+
+    Returns
+    -------
+    dict
+        ``name -> unit``, see :func:`parameter_units`.
+    """
+    forms = doc.get("derivatives") or {}
+    names = [*(doc.get("estimates") or {}), *(doc.get("drift") or {}),
+             *(forms.get("dimensional") or {}), *(forms.get("nondimensional") or {})]
+    return parameter_units(names)
 
 
 def build_model(name: str, aircraft: Aircraft, flight: FlightCondition, *,
