@@ -196,7 +196,13 @@ def test_version_bare_help_and_option_help(capsys):
     missing = [f"{name} {opt.option_strings or opt.dest}"
                for name, p in sub.choices.items() for opt in p._actions
                if not opt.help and opt.dest != "help"]
-    assert not [m for m in missing if not m.startswith(("sensitivity", "diagnose"))], missing
+    assert not missing, missing
+    for name, p in sub.choices.items():  # --model and --aircraft list their choices
+        for opt in p._actions:
+            if "--model" in opt.option_strings:
+                assert "unsteady-downwash" in opt.help and "time-delay" in opt.help, name
+            if "--aircraft" in opt.option_strings:
+                assert "totter" in opt.help and "attas" in opt.help, name
     simulate = sub.choices["simulate"].format_help()
     assert "3211" in simulate and "[deg]" in simulate and "alpha-dot" in simulate
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from downwash._files import json_text
-from downwash.aircraft import Aircraft, FlightCondition, is_shipped, load_aircraft
+from downwash.aircraft import Aircraft, FlightCondition, builtin_names, is_shipped, load_aircraft
 from downwash.diagnose.refit import refit_drift
 from downwash.diagnose.state import BIAS, State, drift_name, fit_model, spectra_of
 from downwash.errors import RecordError, SettingsError
@@ -40,6 +40,7 @@ __all__ = [
     "Setup",
     "TABLE_WIDTH",
     "aircraft_for",
+    "aircraft_help",
     "check_lift_slope",
     "common_spectra",
     "correlation_table",
@@ -114,6 +115,18 @@ def model_help(what: str = "model") -> str:
     return (f"{what}: a base ({', '.join(MODEL_NAMES)}; '-dimensional' appended for "
             f"Z/M derivatives) with optional '+EFFECT' terms ({', '.join(EFFECTS)}), "
             "e.g. quasi-steady+time-delay")
+
+
+def aircraft_help(default: str) -> str:
+    """Help text of an ``--aircraft`` option, naming the built-in aircraft.
+
+    Parameters
+    ----------
+    default : str
+        What is used without the option (``"seed"``, ``"the sidecar's"``).
+    """
+    return (f"built-in aircraft ({', '.join(builtin_names())}) or an aircraft TOML file "
+            f"(default {default})")
 
 
 TABLE_WIDTH = 100

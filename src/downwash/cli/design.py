@@ -17,7 +17,14 @@ import numpy as np
 
 from downwash._files import check_output
 from downwash.aircraft import load_aircraft
-from downwash.cli.common import format_table, model_help, number, print_json, seed_type
+from downwash.cli.common import (
+    aircraft_help,
+    format_table,
+    model_help,
+    number,
+    print_json,
+    seed_type,
+)
 from downwash.cli.sample import prior_path
 from downwash.design import DESIGN_FAMILIES, design_input, make_problem, write_input_file
 from downwash.errors import SettingsError
@@ -86,8 +93,7 @@ def register(sub) -> None:
     d = sub.add_parser("design", help="design the elevator input that best determines chosen "
                        "parameters under the prior (Bayesian Ds-optimal)")
     d.add_argument("--aircraft", default="seed",
-                   help="built-in name (seed, totter, attas) or TOML file with a [flight] table "
-                        "(default seed)")
+                   help=aircraft_help("seed") + "; a file needs a [flight] table")
     d.add_argument("--model", default="unsteady-downwash",
                    help=model_help() + " (default unsteady-downwash)")
     d.add_argument("--prior", required=True,

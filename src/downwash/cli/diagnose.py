@@ -14,7 +14,9 @@ from downwash.aircraft import is_shipped, load_aircraft
 from downwash.cli.common import (
     NOISE_MODEL_CHOICES,
     aircraft_for,
+    aircraft_help,
     load_records,
+    model_help,
     parse_fix,
     print_json,
 )
@@ -233,9 +235,9 @@ def register(sub) -> None:
                        "report the error before and after")
     d.add_argument("records", nargs="+", metavar="RECORD",
                    help="maneuvers analysed together (CSV+TOML, SIDPAC .mat, FVSysID)")
-    d.add_argument("--aircraft", help="built-in name or TOML file (default: the record's)")
+    d.add_argument("--aircraft", help=aircraft_help("the record's"))
     d.add_argument("--model", required=True,
-                   help="starting model, e.g. quasi-steady or quasi-steady-dimensional")
+                   help=model_help("starting model"))
     d.add_argument("--validate", action="append", metavar="RECORD",
                    help="a maneuver predicted (not fitted) by the models before and after; "
                         "may be repeated")

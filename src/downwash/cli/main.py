@@ -31,6 +31,7 @@ from downwash.cli.common import (
     NOISE_MODEL_CHOICES,
     RECORD_HELP,
     aircraft_for,
+    aircraft_help,
     check_lift_slope,
     correlation_table,
     format_table,
@@ -291,7 +292,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="simulate a flight record (CSV + TOML sidecar)")
     s.add_argument("--aircraft", default="seed",
-                   help="built-in name (seed) or TOML file (default seed)")
+                   help=aircraft_help("seed"))
     s.add_argument("--model", default="unsteady-downwash",
                    help=model_help() + " (default unsteady-downwash)")
     s.add_argument("--input", default="doublet",
@@ -329,7 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     f = sub.add_parser("fit", help="maximum-likelihood fit with Cramér-Rao bounds")
     f.add_argument("records", nargs="+", metavar="RECORD", help=RECORD_HELP)
-    f.add_argument("--aircraft", help="built-in name or TOML file (default: the sidecar)")
+    f.add_argument("--aircraft", help=aircraft_help("the sidecar's"))
     f.add_argument("--model", required=True, help=model_help())
     f.add_argument("--fix", action="append", metavar="NAME=VALUE",
                    help="hold a parameter at a value (may be repeated)")
@@ -354,7 +355,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr = sub.add_parser("prior", help="write the default prior of a model, for editing")
     pr.add_argument("--model", required=True, help=model_help())
     pr.add_argument("--aircraft", default="seed",
-                    help="built-in name or TOML file (default seed)")
+                    help=aircraft_help("seed"))
     pr.add_argument("--outputs", default="alpha,q,az",
                     help="comma-separated measured outputs (default alpha,q,az)")
     pr.add_argument("--out", metavar="FILE", help="prior file to write (default: print it)")

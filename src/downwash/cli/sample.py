@@ -13,6 +13,7 @@ from downwash.cli.common import (
     NOISE_MODEL_CHOICES,
     RECORD_HELP,
     aircraft_for,
+    aircraft_help,
     correlation_table,
     format_table,
     load_records,
@@ -248,7 +249,7 @@ def register(sub) -> None:
                         "marginalised, the noise model chosen from the maximum-likelihood "
                         "residual (white, bands or bands-correlated); or one by name")
     s.add_argument("--out", required=True, help="RUN.nc (checkpoint: RUN.checkpoint.h5)")
-    s.add_argument("--aircraft", help="built-in name or TOML file (default: the sidecar)")
+    s.add_argument("--aircraft", help=aircraft_help("the sidecar's"))
     s.add_argument("--walkers", type=int, default=None,
                    help="default max(32, 4 x sampled parameters)")
     s.add_argument("--steps", type=int, default=20000, help="step limit (default 20000)")

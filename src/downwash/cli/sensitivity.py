@@ -26,6 +26,7 @@ from pathlib import Path
 from downwash.cli.common import (
     RECORD_HELP,
     aircraft_for,
+    aircraft_help,
     format_table,
     load_records,
     model_help,
@@ -214,7 +215,7 @@ def register(sub) -> None:
                         "--per-record, the reference record")
     s.add_argument("--per-record", action="store_true",
                    help="sweep: the one prior over each record on its own")
-    s.add_argument("--aircraft", help="built-in name or TOML file (default: the sidecar)")
+    s.add_argument("--aircraft", help=aircraft_help("the sidecar's"))
     where = s.add_mutually_exclusive_group()
     where.add_argument("--jobs", type=int, default=None,
                        help="local worker processes (default: one per run, up to the CPUs; "
