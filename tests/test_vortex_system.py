@@ -279,3 +279,16 @@ def test_geometry_survives_a_record_round_trip(tmp_path, seed_record):
     rec = dataclasses.replace(seed_record, aircraft=ac)
     back = read_record(write_record(rec, tmp_path / "x.csv"))
     assert back.aircraft == ac
+
+
+def test_indicial_lift_takes_the_aspect_ratio_from_a_span():
+    """totter gives wing_span, not wing_aspect_ratio: A = b^2 / S (19.81^2 / 39.25 = 10.0)."""
+    ac, _ = load_aircraft("totter")
+    assert ac.wing_aspect_ratio is None
+    assert ac.aspect_ratio == pytest.approx(19.81**2 / 39.25, rel=1e-3)
+    effect = build_model("indicial-lift", ac, FC).effects[0]
+    assert (effect.y, effect.z) == jones_indicial_constants(ac.aspect_ratio)
+    bare = dataclasses.replace(ac, wing_span=None)
+    with pytest.raises(ModelError, match=r"wing_span \[m\] or wing_aspect_ratio") as info:
+        build_model("indicial-lift", bare, FC)
+    assert "--" not in str(info.value)

@@ -169,6 +169,15 @@ class Aircraft:
             return math.sqrt(self.wing_aspect_ratio * self.wing_area)
         return None
 
+    @property
+    def aspect_ratio(self) -> float | None:
+        """Wing aspect ratio [-]: given, or b^2 / S from the span; None if neither."""
+        if self.wing_aspect_ratio is not None:
+            return self.wing_aspect_ratio
+        if self.wing_span is not None:
+            return self.wing_span**2 / self.wing_area
+        return None
+
 
 # Tables 1 and 2 of the paper, as docs/ERRATA.md reads them.
 _SEED_AIRCRAFT = Aircraft(

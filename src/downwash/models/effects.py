@@ -436,11 +436,14 @@ class IndicialLift(Effect):
         if (y is None) != (z is None):
             raise ModelError("indicial-lift: give both y and z, or neither")
         if y is None:
-            ar = context.aircraft.wing_aspect_ratio
+            ar = context.aircraft.aspect_ratio
             if ar is None:
                 a = context.aircraft
                 raise ModelError(f"effect 'indicial-lift' needs the wing aspect ratio of "
-                                 f"aircraft {a.name!r} (wing_aspect_ratio) or explicit y, z")
+                                 f"aircraft {a.name!r}: give wing_span [m] or "
+                                 "wing_aspect_ratio in the [aircraft.geometry] table, or "
+                                 "explicit y, z, or use a shipped aircraft file by name "
+                                 "(seed, totter, attas)")
             y, z = jones_indicial_constants(ar)
         self.y, self.z = float(y), float(z)
 
