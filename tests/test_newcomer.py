@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from downwash._files import write_text_atomic
+from downwash.aircraft import builtin_aircraft
 from downwash.cli import main
 from downwash.cli.common import TABLE_WIDTH, format_table, setup_model
 from downwash.cli.main import build_parser
@@ -23,6 +24,7 @@ from downwash.diagnose.refit import refit_drift
 from downwash.diagnose.state import State, fit_model, spectra_of
 from downwash.models import build_model, parameter_units
 from downwash.models.effects import EFFECTS, describe_effects
+from downwash.priors import load_prior
 from downwash.records import read_record, write_record
 from downwash.records.record import plausibility
 from downwash.spectra.drift import remove_drift
@@ -116,6 +118,9 @@ def test_prior_command_writes_a_loadable_prior(capsys, tmp_path, record_path):
     assert rc == 0, err and "downwash sample" in out
     text = path.read_text()
     assert "[parameters.time_delay]" in text and "[parameters.CL_alpha]" in text
+    prior = load_prior(path, build_model("quasi-steady+time-delay", *builtin_aircraft("seed"))
+                       .parameter_names)
+    assert (prior.units["CL_alpha"], prior.units["time_delay"]) == ("1/rad", "s")
     rc, out, _ = run(capsys, "prior", "--model", "quasi-steady+bias")
     assert rc == 0 and "drift_q" not in out and "[parameters.Cm_q]" in out
     rc, _, err = run(capsys, "sample", record_path, "--model", "quasi-steady+time-delay",

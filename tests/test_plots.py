@@ -135,9 +135,9 @@ def test_corner_plot_labels_truths_ml(tied):
     assert isinstance(fig, Figure)
     axes = grid(fig, 3)
     assert len(fig.axes) == 9
-    # labels from the tree's LaTeX attribute
-    assert axes[-1, 0].get_xlabel() == prior.labels["CL_alpha"]
-    assert axes[1, 0].get_ylabel() == prior.labels["CL_q"]
+    # labels from the tree's LaTeX attribute; the model's units where the prior gives none
+    assert axes[-1, 0].get_xlabel() == prior.labels["CL_alpha"] + " [1/rad]"
+    assert axes[1, 0].get_ylabel() == prior.labels["CL_q"] + " [1/rad]"
     for j, n in enumerate(names):
         assert np.isclose(line_x(axes[j, j], gid="truth"), truth[n]).any()  # truth
         assert np.isclose(line_x(axes[j, j], gid="ml"), info["centre"][n]).any()  # ML line
@@ -164,8 +164,8 @@ def test_corner_plot_fallback_labels_and_no_truth(tied):
     fig = plot_corner(tree, names=["CL_alpha", "Cm_alpha"], ml=False,
                       labels={"Cm_alpha": "my label"})
     axes = grid(fig, 2)
-    assert axes[1, 0].get_xlabel() == "CL_alpha"
-    assert axes[1, 1].get_xlabel() == "my label"
+    assert axes[1, 0].get_xlabel() == "CL_alpha [1/rad]"
+    assert axes[1, 1].get_xlabel() == "my label [1/rad]"
     assert [t.get_text() for t in fig.legends[0].get_texts()] == ["posterior"]
     assert not [ln for ax in fig.axes for ln in ax.lines if ln.get_gid() == "ml"]
 

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 from downwash.diagnose.loop import DiagnoseResult
 from downwash.diagnose.state import BIAS
-from downwash.models import ShortPeriodModel
+from downwash.models import ShortPeriodModel, parameter_unit
 from downwash.models.effects import EFFECTS
 from downwash.posterior import sample_posterior
 from downwash.priors import PriorSet, parse_prior
@@ -64,6 +64,8 @@ def default_prior_text(model: ShortPeriodModel, fixed: Mapping[str, float] | Non
         else:
             table = {"distribution": "Normal", "mu": 0.0, "sigma": float(derivative_sd)}
         lines += [f"{key} = {_toml_value(value)}" for key, value in table.items()]
+        if parameter_unit(p) and "unit" not in table:
+            lines.append(f"unit = {_toml_value(parameter_unit(p))}")
         lines.append("")
     return "\n".join(lines)
 

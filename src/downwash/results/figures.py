@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from downwash import plots
-from downwash.models import ShortPeriodModel
+from downwash.models import ShortPeriodModel, parameter_units
 from downwash.priors import PriorSet
 from downwash.results import schema
 from downwash.results.predictive import predictive_response
@@ -22,9 +22,11 @@ from downwash.results.predictive import predictive_response
 __all__ = ["plot_corner", "plot_overlay_corner", "plot_predictive_bode"]
 
 
-def _units(tree) -> dict[str, str]:
-    """The unit of each parameter recorded with the result's prior (empty when none)."""
-    return dict(schema.attr_json(tree, "units", {}) or {})
+def _units(tree, names: Sequence[str]) -> dict[str, str]:
+    """The unit of each name: recorded with the result's prior, else the model's own."""
+    stored = dict(schema.attr_json(tree, "units", {}) or {})
+    units = parameter_units(names)
+    return {n: stored.get(n) or units[n] for n in names}
 
 
 def _labels(tree, names: Sequence[str],
@@ -86,7 +88,7 @@ def plot_corner(tree, *, names: Sequence[str] | None = None, truths: bool = True
     return plots.corner_plot(samples, names, labels=_labels(tree, names, labels),
                              truth=schema.truth(tree) if truths else None,
                              ml=estimate if ml else None, crb=crb, fig=fig, color=color,
-                             units=_units(tree))
+                             units=_units(tree, names))
 
 
 def plot_overlay_corner(trees: Mapping[str, Any], *, names: Sequence[str] | None = None,
@@ -130,7 +132,7 @@ def plot_overlay_corner(trees: Mapping[str, Any], *, names: Sequence[str] | None
         truth = next((schema.truth(t) for _, t in items if schema.TRUTH in t.attrs), {})
     names = list(names)
     return plots.overlay_corner(samples, names, labels=_labels(items[0][1], names, None),
-                                truth=truth, fig=fig, units=_units(items[0][1]))
+                                truth=truth, fig=fig, units=_units(items[0][1], names))
 
 
 def plot_predictive_bode(tree, model: ShortPeriodModel, prior: PriorSet, *, n_draws: int = 200,

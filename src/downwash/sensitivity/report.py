@@ -21,6 +21,7 @@ from downwash._files import (
     prepare_report_folder,
     write_text_atomic,
 )
+from downwash.models import parameter_units
 from downwash.results import save_result
 from downwash.sensitivity.jobs import RunCache
 from downwash.sensitivity.result import SensitivityResult
@@ -102,7 +103,8 @@ def _write_figures(result: SensitivityResult, out: Path) -> None:
     fig = forest_plot({short[lab]: result.stats[lab] for lab in result.labels},
                       names=result.parameters, truths=result.truth,
                       labels={n: ref_prior.labels.get(n, n) for n in result.parameters},
-                      units=ref_prior.units)
+                      units={n: ref_prior.units.get(n) or unit
+                             for n, unit in parameter_units(result.parameters).items()})
     save_figure(fig, out / "forest.png")
 
 
