@@ -102,6 +102,11 @@ def test_sample_with_bias_and_shipped_prior_by_name(capsys, record_path, tmp_pat
     assert "1/rad" in text and out.exists()
     rc, text, _ = run(capsys, "summary", out)
     assert rc == 0 and "1/rad" in text
+    assert "+bias: conditional on the drifts" in text and "drift_q = " in text
+    rc, js, _ = run(capsys, "summary", out, "--json")
+    drift = json.loads(js)["drift_removed"]
+    assert set(drift) == {"drift_alpha", "drift_q", "drift_az"}
+    assert drift["drift_q"][0] == pytest.approx(2e-4, rel=0.2)  # the drift added to q
     # the tables (after the model's line with the convergence message) fit
     assert max(len(line) for line in text.splitlines()[1:]) <= TABLE_WIDTH
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import shlex
 import sys
+import textwrap
 import warnings
 from pathlib import Path
 
@@ -12,6 +14,7 @@ from downwash._resources import prior_folder, shipped_prior
 from downwash.cli.common import (
     NOISE_MODEL_CHOICES,
     RECORD_HELP,
+    TABLE_WIDTH,
     aircraft_for,
     aircraft_help,
     correlation_table,
@@ -103,6 +106,9 @@ def cmd_sample(args) -> int:
                                   resume=args.resume, progress=not args.quiet,
                                   truth=truth_of(records), command=command,
                                   noise_model=args.noise_model)
+    if setup.drift:  # the posterior is conditional on them: the result says so
+        result.tree.attrs[schema.DRIFT_REMOVED] = json.dumps(
+            {n: [float(v), float(s)] for n, (v, s) in setup.drift.items()})
     save_result(result.tree, out, force=True, inputs=[*args.records, prior_path(args.prior)])
     summary = summarize(result.tree)
     summary["message"] = summary["message"].replace("(raise the step limit)", "(--steps)")
@@ -134,6 +140,12 @@ def _warn_coloured(summary: dict) -> None:
 
 def _print_summary(summary: dict) -> None:
     print(f"model {summary['model']}, prior {summary['prior_file']}: {summary['message']}")
+    if summary.get("drift_removed"):
+        print(textwrap.fill(
+            "+bias: conditional on the drifts removed from the records before sampling: "
+            + ", ".join(f"{n} = {v:.4g} +/- {s:.2g} {parameter_unit(n.split('[')[0])}"
+                        for n, (v, s) in summary["drift_removed"].items()),
+            width=TABLE_WIDTH, subsequent_indent="  "))
     print(f"{summary['n_walkers']} walkers x {summary['n_steps']} steps, noise model "
           f"{summary.get('noise_model', 'white')}")
     params = summary["parameters"]

@@ -94,6 +94,9 @@ PRIOR_FILE = "prior_file"
 PRIOR_TEXT = "prior_text"
 CONVERGED = "converged"
 TAU = "tau"
+DRIFT_REMOVED = "drift_removed"
+"""JSON ``{drift_<output>: [rate, standard error]}``: the ``+bias`` drifts taken out of the
+records before sampling (the posterior is conditional on them); absent without bias."""
 # a sensitivity study's facts about each run
 SENSITIVITY_PATH = "sensitivity_path"
 SENSITIVITY_KEY = "sensitivity_key"

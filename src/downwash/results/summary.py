@@ -88,7 +88,8 @@ def summarize(tree) -> dict:
         ML estimate, its Cramér-Rao bound and the bound corrected for coloured
         residuals where recorded), ``correlation``
         (posterior) and ``crb_correlation``, ``converged``, ``n_steps``,
-        ``n_walkers`` and the convergence message.
+        ``n_walkers`` and the convergence message; ``drift_removed`` (the
+        ``+bias`` drifts the posterior is conditional on) where recorded.
     """
     names = json.loads(tree.attrs[schema.SAMPLED_NAMES])
     _, mat = schema.posterior_matrix(tree, names)
@@ -102,6 +103,9 @@ def summarize(tree) -> dict:
            "model": schema.model_name(tree),
            "prior_file": str(tree.attrs.get(schema.PRIOR_FILE, "")),
            "noise_model": str(tree.attrs.get("noise_model", "white"))}
+    drift = schema.attr_json(tree, schema.DRIFT_REMOVED)
+    if drift:
+        out["drift_removed"] = drift
     cov = schema.ml_covariance(tree)
     if cov is not None:
         cov_names, c = cov
