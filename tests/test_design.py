@@ -205,3 +205,15 @@ def test_cli_designs_for_the_shipped_aircraft(tmp_path, capsys, aircraft, model,
     flight = tmp_path / "flight.csv"
     assert main(["simulate", "--aircraft", aircraft, "--model", model, "--input", str(out),
                  "--out", str(flight)]) == 0
+
+
+def test_cli_table_has_units_and_fits(tmp_path, capsys):
+    out = tmp_path / "input.csv"
+    assert main(["design", "--aircraft", "totter", "--model", "quasi-steady", "--prior",
+                 "totter-quasi-steady", "--duration", "12", "--draws", "4",
+                 "--out", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    header = next(line for line in lines if "designed" in line)
+    assert header.split()[:2] == ["unit", "designed"]
+    assert next(line for line in lines if line.startswith("Cm_q")).split()[1] == "1/rad"
+    assert max(len(line) for line in lines[1:-1]) <= 100

@@ -28,7 +28,7 @@ from downwash.cli.common import (
 from downwash.cli.sample import prior_path
 from downwash.design import DESIGN_FAMILIES, design_input, make_problem, write_input_file
 from downwash.errors import SettingsError
-from downwash.models import build_model
+from downwash.models import build_model, parameter_unit
 from downwash.priors import load_prior
 
 __all__ = ["cmd_design", "register"]
@@ -77,13 +77,15 @@ def _print_design(result, out: Path, args) -> None:
     print(result.description)
     print(f"Bayesian Ds-optimal for {', '.join(result.problem.targets)}, averaged over "
           f"{len(result.problem.draws)} stable prior draws; expected posterior sd:")
-    rows = [[t, *(number(result.scores[n].sd[t], ".3g") for n in names)]
+    rows = [[t, parameter_unit(t) or "-", *(number(result.scores[n].sd[t], ".3g")
+                                             for n in names)]
             for t in result.problem.targets]
     pairs = list(result.scores["designed"].ridge_r)
-    rows += [[f"|r| {p}", *(number(result.scores[n].ridge_r[p], ".3f") for n in names)]
+    rows += [[f"|r| {p}", "-", *(number(result.scores[n].ridge_r[p], ".3f") for n in names)]
              for p in pairs]
-    rows.append(["peak factor", *(number(result.scores[n].peak_factor, ".3g") for n in names)])
-    print(format_table(["", *names], rows, keep=1))
+    rows.append(["peak factor", "-",
+                 *(number(result.scores[n].peak_factor, ".3g") for n in names)])
+    print(format_table(["", "unit", *names], rows, keep=2))
     print(f"wrote {out}; fly it with: downwash simulate --aircraft {args.aircraft} "
           f"--model {args.model} --input {out} --amplitude {args.amplitude:g} --out FLIGHT.csv")
 
