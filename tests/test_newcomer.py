@@ -64,7 +64,11 @@ def test_bias_is_a_listed_effect_with_units(capsys):
     assert info["parameters"] == ["drift_alpha", "drift_q", "drift_az"]
     assert info["units"]["drift_q"] == "rad/s^2"
     rc, out, _ = run(capsys, "effects")
-    assert rc == 0 and "bias" in out
+    assert rc == 0 and "bias" in out and "drift_q [rad/s^2]" in out
+    assert max(len(line) for line in out.splitlines()) <= TABLE_WIDTH
+    for name in EFFECTS:  # every name stands apart from its parameters
+        line = next(line for line in out.splitlines() if line.startswith(name))
+        assert line[len(name):len(name) + 2] == "  "
 
 
 def test_fit_with_bias_gives_diagnose_drift_numbers(capsys, record_path):

@@ -30,6 +30,7 @@ from downwash.cli.common import (
     FORCE_CHECKS_HELP,
     NOISE_MODEL_CHOICES,
     RECORD_HELP,
+    TABLE_WIDTH,
     aircraft_for,
     aircraft_help,
     check_lift_slope,
@@ -255,9 +256,13 @@ def cmd_effects(args) -> int:
     if args.json:
         print_json(info)
         return 0
+    width = max(map(len, info)) + 2  # the longest name, never run into its parameters
     for name, item in info.items():
-        params = ", ".join(item["parameters"]) or "(no free parameters)"
-        print(f"{name:<22}{params}\n{'':<22}{item['description']}")
+        params = ", ".join(f"{p} [{item['units'].get(p) or '-'}]" for p in item["parameters"])
+        print(textwrap.fill(f"{name:<{width}}{params or '(no free parameters)'}",
+                            width=TABLE_WIDTH, subsequent_indent=" " * width))
+        print(textwrap.fill(item["description"], width=TABLE_WIDTH,
+                            initial_indent=" " * width, subsequent_indent=" " * width))
     return 0
 
 

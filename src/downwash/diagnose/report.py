@@ -76,8 +76,9 @@ def _step_lines(i: int, st: Mapping) -> list[str]:
               for n, (v, s) in st["parameters"].items()]
     lines += ["", "Error before:", "", _fmt_err(st["error_before"]), "Error after:", "",
               _fmt_err(st["error_after"]), "Derivative shifts:", "",
-              "| derivative | before | after |", "|---|---|---|"]
-    lines += [f"| {n} | {x:.5g} | {y:.5g} |" for n, (x, y) in st["derivative_shift"].items()]
+              "| derivative | unit | before | after |", "|---|---|---|---|"]
+    lines += [f"| {n} | {_unit(n)} | {x:.5g} | {y:.5g} |"
+              for n, (x, y) in st["derivative_shift"].items()]
     return lines + [""]
 
 
