@@ -272,6 +272,8 @@ def test_demo_writes_report_and_refuses_to_overwrite(tmp_path, capsys):
     assert list(out.glob("*.png")), "no figures written"
     report = (out / "report.md").read_text()
     assert "Table 3" in report
+    tables = [line for line in report.splitlines() if line.startswith("| parameter |")]
+    assert len(tables) >= 3 and all(t.startswith("| parameter | unit |") for t in tables)
     assert report.count("Posterior-predictive check") == 2  # one per posterior
     pngs = sorted(out.glob("*.png"))
     for png in pngs:

@@ -142,7 +142,7 @@ def test_folder_holds_every_output(local_run):
                              "contraction")
     assert len(rows) == 3 * len(PARAMS)
     summary = (out / "summary.md").read_text()
-    assert "reweighted" in summary and "## downwash_product" in summary
+    assert "reweighted" in summary and "## downwash_product [1/rad]" in summary
     tree = load_result(out / "seed-geometry.nc")
     assert tree.attrs["sensitivity_path"] == "reweighted"
     assert tree.attrs["prior_file"] == GEOMETRY

@@ -24,7 +24,7 @@ from downwash._files import atomic_path, prepare_report_folder, write_text_atomi
 from downwash._resources import shipped_prior
 from downwash.aircraft import SEED_TRUTH, builtin_aircraft
 from downwash.estimation import fit
-from downwash.models import ShortPeriodModel, build_model
+from downwash.models import ShortPeriodModel, build_model, parameter_unit
 from downwash.paper import paper_data, reproduce, reproduce_markdown
 from downwash.plots import bode, save_figure
 from downwash.posterior.run import sample_posterior
@@ -75,6 +75,9 @@ def _paper_section(out: Path) -> list[str]:
 
 
 def _table(rows: list[list], header: list[str]) -> str:
+    if header[0] == "parameter":  # a unit column beside the parameter names
+        header = [header[0], "unit", *header[1:]]
+        rows = [[r[0], parameter_unit(r[0]) or "-", *r[1:]] for r in rows]
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
         out.append("| " + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v)

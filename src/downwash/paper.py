@@ -19,7 +19,7 @@ from downwash.aircraft import (
     builtin_aircraft,
 )
 from downwash.estimation import FitResult, fit
-from downwash.models import build_model
+from downwash.models import build_model, parameter_unit
 from downwash.spectra.spectrum import frequency_response_spectrum
 
 __all__ = ["PUBLISHED_TABLE3", "TABLE3_PARAMETERS", "paper_data", "reproduce",
@@ -184,14 +184,15 @@ def reproduce_markdown(result: dict) -> str:
              f"{result['data']['band_rad_s'][0]:g}-{result['data']['band_rad_s'][1]:g} rad/s, "
              "no noise. Extraction: quasi-steady model, Cm_q = -(l/c) CL_q.", "",
              "## Table 3", "",
-             "| parameter | truth | published (se) | ours, vortex data (se) | gap to published "
-             "| ours, classical-lag data (se) | gap to published |",
-             "|---|---|---|---|---|---|---|"]
+             "| parameter | unit | truth | published (se) | ours, vortex data (se) | gap to "
+             "published | ours, classical-lag data (se) | gap to published |",
+             "|---|---|---|---|---|---|---|---|"]
     for k in TABLE3_PARAMETERS:
         pub, pse = t3["published"][k], se["published"][k]
         v, vse = t3["vortex"][k], se["vortex"][k]
         c, cse = t3["classical_lag"][k], se["classical_lag"][k]
-        lines.append(f"| {k} | {t3['truth'][k]:g} | {pub:g} ({pse:g}) | {v:.4g} ({vse:.2g}) | "
+        lines.append(f"| {k} | {parameter_unit(k) or '-'} | {t3['truth'][k]:g} | {pub:g} "
+                     f"({pse:g}) | {v:.4g} ({vse:.2g}) | "
                      f"{v - pub:+.3g} | {c:.4g} ({cse:.2g}) | {c - pub:+.3g} |")
     shift = result["cm_q_shift"]
     lines += ["",

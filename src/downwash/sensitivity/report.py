@@ -21,7 +21,7 @@ from downwash._files import (
     prepare_report_folder,
     write_text_atomic,
 )
-from downwash.models import parameter_units
+from downwash.models import parameter_unit, parameter_units
 from downwash.results import save_result
 from downwash.sensitivity.jobs import RunCache
 from downwash.sensitivity.result import SensitivityResult
@@ -210,7 +210,7 @@ def _parameter_lines(result: SensitivityResult) -> list[str]:
         present = [lab for lab in result.labels if p in result.stats[lab]]
         if not present:
             continue
-        lines += ["", f"## {p}", "",
+        lines += ["", f"## {p} [{parameter_unit(p) or '-'}]", "",
                   "| run | status | mean | sd | 5% | 95% | shift [ref sd] | contraction |",
                   "|---|---|---|---|---|---|---|---|"]
         for lab in present:
