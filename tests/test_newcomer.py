@@ -8,6 +8,7 @@ results of different records; likely unit and sign mistakes are errors unless
 the user's umask; ``--version`` and bare ``downwash`` work.
 """
 
+import json
 import os
 import stat
 
@@ -15,13 +16,15 @@ import numpy as np
 import pytest
 
 from downwash._files import write_text_atomic
+from downwash.aircraft import builtin_aircraft
 from downwash.cli import main
 from downwash.cli.common import TABLE_WIDTH, format_table, setup_model
 from downwash.cli.main import build_parser
 from downwash.diagnose.refit import refit_drift
 from downwash.diagnose.state import State, fit_model, spectra_of
-from downwash.models import build_model
+from downwash.models import build_model, parameter_units
 from downwash.models.effects import EFFECTS, describe_effects
+from downwash.priors import load_prior
 from downwash.records import read_record, write_record
 from downwash.records.record import plausibility
 from downwash.spectra.drift import remove_drift
@@ -61,7 +64,11 @@ def test_bias_is_a_listed_effect_with_units(capsys):
     assert info["parameters"] == ["drift_alpha", "drift_q", "drift_az"]
     assert info["units"]["drift_q"] == "rad/s^2"
     rc, out, _ = run(capsys, "effects")
-    assert rc == 0 and "bias" in out
+    assert rc == 0 and "bias" in out and "drift_q [rad/s^2]" in out
+    assert max(len(line) for line in out.splitlines()) <= TABLE_WIDTH
+    for name in EFFECTS:  # every name stands apart from its parameters
+        line = next(line for line in out.splitlines() if line.startswith(name))
+        assert line[len(name):len(name) + 2] == "  "
 
 
 def test_fit_with_bias_gives_diagnose_drift_numbers(capsys, record_path):
@@ -99,6 +106,11 @@ def test_sample_with_bias_and_shipped_prior_by_name(capsys, record_path, tmp_pat
     assert "1/rad" in text and out.exists()
     rc, text, _ = run(capsys, "summary", out)
     assert rc == 0 and "1/rad" in text
+    assert "+bias: conditional on the drifts" in text and "drift_q = " in text
+    rc, js, _ = run(capsys, "summary", out, "--json")
+    drift = json.loads(js)["drift_removed"]
+    assert set(drift) == {"drift_alpha", "drift_q", "drift_az"}
+    assert drift["drift_q"][0] == pytest.approx(2e-4, rel=0.2)  # the drift added to q
     # the tables (after the model's line with the convergence message) fit
     assert max(len(line) for line in text.splitlines()[1:]) <= TABLE_WIDTH
 
@@ -115,6 +127,9 @@ def test_prior_command_writes_a_loadable_prior(capsys, tmp_path, record_path):
     assert rc == 0, err and "downwash sample" in out
     text = path.read_text()
     assert "[parameters.time_delay]" in text and "[parameters.CL_alpha]" in text
+    prior = load_prior(path, build_model("quasi-steady+time-delay", *builtin_aircraft("seed"))
+                       .parameter_names)
+    assert (prior.units["CL_alpha"], prior.units["time_delay"]) == ("1/rad", "s")
     rc, out, _ = run(capsys, "prior", "--model", "quasi-steady+bias")
     assert rc == 0 and "drift_q" not in out and "[parameters.Cm_q]" in out
     rc, _, err = run(capsys, "sample", record_path, "--model", "quasi-steady+time-delay",
@@ -195,7 +210,13 @@ def test_version_bare_help_and_option_help(capsys):
     missing = [f"{name} {opt.option_strings or opt.dest}"
                for name, p in sub.choices.items() for opt in p._actions
                if not opt.help and opt.dest != "help"]
-    assert not [m for m in missing if not m.startswith(("sensitivity", "diagnose"))], missing
+    assert not missing, missing
+    for name, p in sub.choices.items():  # --model and --aircraft list their choices
+        for opt in p._actions:
+            if "--model" in opt.option_strings:
+                assert "unsteady-downwash" in opt.help and "time-delay" in opt.help, name
+            if "--aircraft" in opt.option_strings:
+                assert "totter" in opt.help and "attas" in opt.help, name
     simulate = sub.choices["simulate"].format_help()
     assert "3211" in simulate and "[deg]" in simulate and "alpha-dot" in simulate
 
@@ -206,3 +227,32 @@ def test_format_table_splits_wide_tables_and_keeps_headers():
     text = format_table(headers, rows, keep=2)
     assert max(len(line) for line in text.splitlines()) <= TABLE_WIDTH
     assert all(h in text for h in headers) and text.count("CL_delta_e") >= 2
+
+
+def test_json_documents_carry_units_and_keep_their_keys(capsys, record_path):
+    """fit --json and diagnose --json: a ``units`` mapping beside the keys they had."""
+    rc, out, err = run(capsys, "fit", record_path, "--model", "quasi-steady+bias", "--json")
+    assert rc == 0, err
+    data = json.loads(out)
+    for key in ("model", "estimates", "standard_errors_corrected", "free", "fixed", "ties",
+                "correlation", "band_rad_s", "n_frequencies", "loglik", "noise_psd",
+                "noise_model", "records", "fit_error", "derivatives", "drift"):
+        assert key in data
+    units = data["units"]
+    named = [*data["estimates"], *data["drift"], *data["derivatives"]["dimensional"]]
+    assert set(named) <= set(units) and all(units[n] for n in named)
+    # the units of the model tables (BASE_UNITS, the effects' declarations)
+    assert (units["CL_alpha"], units["M_alpha"], units["Z_q"]) == ("1/rad", "1/s^2", "-")
+    assert (units["drift_q"], units["drift_az"]) == ("rad/s^2", "m/s^3")
+    rc, out, err = run(capsys, "diagnose", record_path, "--model", "quasi-steady", "--json",
+                       "--max-steps", "1", "--quiet")
+    assert rc == 0, err
+    data = json.loads(out)
+    for stage in ("baseline", "final"):
+        doc = data[stage]
+        assert set(doc["estimates"]) <= set(doc["units"])
+        assert all(doc["units"][n] for n in doc["estimates"])
+    assert set(data["final"]["units"]) <= set(data["units"])
+    for effect in data.get("marginalised", {}).get("effects", []):
+        assert set(effect["parameters"]) <= set(data["units"])
+    assert parameter_units(["drift_q[m1]", "CL_q"]) == {"drift_q[m1]": "rad/s^2", "CL_q": "1/rad"}

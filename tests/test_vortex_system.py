@@ -194,7 +194,8 @@ def test_geometry_table_is_read_and_checked():
 @pytest.mark.parametrize("name", ["totter", "attas"])
 def test_shipped_aircraft_files_resolve_and_give_the_constants(name):
     ac, flight = load_aircraft(name)
-    assert flight is None and ac.tail_arm > 0 and ac.span > 0 and ac.mass > 0
+    assert flight.airspeed > 0 and flight.density > 0  # its reference record's: test_flight_loaders
+    assert ac.tail_arm > 0 and ac.span > 0 and ac.mass > 0
     dw = downwash_constants_of(ac)
     assert 0.2 < dw.deda < 0.6 and dw.F > 0 and dw.G > 0 and dw.H > 0
     model = build_model("unsteady-downwash", ac, FC)
@@ -278,3 +279,16 @@ def test_geometry_survives_a_record_round_trip(tmp_path, seed_record):
     rec = dataclasses.replace(seed_record, aircraft=ac)
     back = read_record(write_record(rec, tmp_path / "x.csv"))
     assert back.aircraft == ac
+
+
+def test_indicial_lift_takes_the_aspect_ratio_from_a_span():
+    """totter gives wing_span, not wing_aspect_ratio: A = b^2 / S (19.81^2 / 39.25 = 10.0)."""
+    ac, _ = load_aircraft("totter")
+    assert ac.wing_aspect_ratio is None
+    assert ac.aspect_ratio == pytest.approx(19.81**2 / 39.25, rel=1e-3)
+    effect = build_model("indicial-lift", ac, FC).effects[0]
+    assert (effect.y, effect.z) == jones_indicial_constants(ac.aspect_ratio)
+    bare = dataclasses.replace(ac, wing_span=None)
+    with pytest.raises(ModelError, match=r"wing_span \[m\] or wing_aspect_ratio") as info:
+        build_model("indicial-lift", bare, FC)
+    assert "--" not in str(info.value)

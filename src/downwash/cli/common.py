@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from downwash._files import json_text
-from downwash.aircraft import Aircraft, FlightCondition, load_aircraft
+from downwash.aircraft import Aircraft, FlightCondition, builtin_names, is_shipped, load_aircraft
 from downwash.diagnose.refit import refit_drift
 from downwash.diagnose.state import BIAS, State, drift_name, fit_model, spectra_of
 from downwash.errors import RecordError, SettingsError
@@ -40,6 +40,7 @@ __all__ = [
     "Setup",
     "TABLE_WIDTH",
     "aircraft_for",
+    "aircraft_help",
     "check_lift_slope",
     "common_spectra",
     "correlation_table",
@@ -114,6 +115,18 @@ def model_help(what: str = "model") -> str:
     return (f"{what}: a base ({', '.join(MODEL_NAMES)}; '-dimensional' appended for "
             f"Z/M derivatives) with optional '+EFFECT' terms ({', '.join(EFFECTS)}), "
             "e.g. quasi-steady+time-delay")
+
+
+def aircraft_help(default: str) -> str:
+    """Help text of an ``--aircraft`` option, naming the built-in aircraft.
+
+    Parameters
+    ----------
+    default : str
+        What is used without the option (``"seed"``, ``"the sidecar's"``).
+    """
+    return (f"built-in aircraft ({', '.join(builtin_names())}) or an aircraft TOML file "
+            f"(default {default})")
 
 
 TABLE_WIDTH = 100
@@ -355,6 +368,10 @@ def aircraft_for(records: Sequence[Record], spec: str | None
                  ) -> tuple[Aircraft, FlightCondition]:
     """The aircraft and flight condition: from ``--aircraft`` (``spec``), else the first record.
 
+    A shipped aircraft (:func:`downwash.aircraft.is_shipped`) flies the first
+    record's own flight condition; an aircraft file's ``[flight]`` table wins
+    over the record's.
+
     Raises
     ------
     SettingsError
@@ -362,8 +379,9 @@ def aircraft_for(records: Sequence[Record], spec: str | None
     """
     if spec is not None:
         aircraft, flight = load_aircraft(spec)
-        if flight is None:
-            flight = records[0].flight if records else None
+        own = records[0].flight if records else None
+        if flight is None or (is_shipped(spec) and own is not None):
+            flight = own  # a shipped aircraft's [flight] is its reference record's
     else:
         aircraft, flight = records[0].aircraft, records[0].flight
         if aircraft is None:

@@ -17,11 +17,18 @@ import numpy as np
 
 from downwash._files import check_output
 from downwash.aircraft import load_aircraft
-from downwash.cli.common import format_table, model_help, number, print_json, seed_type
+from downwash.cli.common import (
+    aircraft_help,
+    format_table,
+    model_help,
+    number,
+    print_json,
+    seed_type,
+)
 from downwash.cli.sample import prior_path
 from downwash.design import DESIGN_FAMILIES, design_input, make_problem, write_input_file
 from downwash.errors import SettingsError
-from downwash.models import build_model
+from downwash.models import build_model, parameter_unit
 from downwash.priors import load_prior
 
 __all__ = ["cmd_design", "register"]
@@ -70,13 +77,15 @@ def _print_design(result, out: Path, args) -> None:
     print(result.description)
     print(f"Bayesian Ds-optimal for {', '.join(result.problem.targets)}, averaged over "
           f"{len(result.problem.draws)} stable prior draws; expected posterior sd:")
-    rows = [[t, *(number(result.scores[n].sd[t], ".3g") for n in names)]
+    rows = [[t, parameter_unit(t) or "-", *(number(result.scores[n].sd[t], ".3g")
+                                             for n in names)]
             for t in result.problem.targets]
     pairs = list(result.scores["designed"].ridge_r)
-    rows += [[f"|r| {p}", *(number(result.scores[n].ridge_r[p], ".3f") for n in names)]
+    rows += [[f"|r| {p}", "-", *(number(result.scores[n].ridge_r[p], ".3f") for n in names)]
              for p in pairs]
-    rows.append(["peak factor", *(number(result.scores[n].peak_factor, ".3g") for n in names)])
-    print(format_table(["", *names], rows, keep=1))
+    rows.append(["peak factor", "-",
+                 *(number(result.scores[n].peak_factor, ".3g") for n in names)])
+    print(format_table(["", "unit", *names], rows, keep=2))
     print(f"wrote {out}; fly it with: downwash simulate --aircraft {args.aircraft} "
           f"--model {args.model} --input {out} --amplitude {args.amplitude:g} --out FLIGHT.csv")
 
@@ -86,7 +95,7 @@ def register(sub) -> None:
     d = sub.add_parser("design", help="design the elevator input that best determines chosen "
                        "parameters under the prior (Bayesian Ds-optimal)")
     d.add_argument("--aircraft", default="seed",
-                   help="built-in name (seed) or TOML file with a [flight] table (default seed)")
+                   help=aircraft_help("seed") + "; a file needs a [flight] table")
     d.add_argument("--model", default="unsteady-downwash",
                    help=model_help() + " (default unsteady-downwash)")
     d.add_argument("--prior", required=True,

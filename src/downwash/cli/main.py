@@ -30,7 +30,9 @@ from downwash.cli.common import (
     FORCE_CHECKS_HELP,
     NOISE_MODEL_CHOICES,
     RECORD_HELP,
+    TABLE_WIDTH,
     aircraft_for,
+    aircraft_help,
     check_lift_slope,
     correlation_table,
     format_table,
@@ -49,7 +51,7 @@ from downwash.demo import run_demo
 from downwash.diagnose.prior import default_prior_text, sampled_parameters
 from downwash.errors import DownwashError, RecordError, SettingsError
 from downwash.estimation import fit
-from downwash.models import build_model, parameter_unit
+from downwash.models import build_model, document_units, parameter_unit
 from downwash.models.effects import describe_effects
 from downwash.models.forms import derivative_forms
 from downwash.models.longitudinal import ILLUSTRATIVE_TRUTH
@@ -176,6 +178,7 @@ def cmd_fit(args) -> int:
     data["derivatives"] = derivative_forms(model, data["estimates"])
     if setup.drift:
         data["drift"] = {n: list(v) for n, v in setup.drift.items()}
+    data["units"] = document_units(data)
     check_lift_slope(data["estimates"], force=args.force)
     if args.json:
         print_json(data)
@@ -260,9 +263,13 @@ def cmd_effects(args) -> int:
     if args.json:
         print_json(info)
         return 0
+    width = max(map(len, info)) + 2  # the longest name, never run into its parameters
     for name, item in info.items():
-        params = ", ".join(item["parameters"]) or "(no free parameters)"
-        print(f"{name:<22}{params}\n{'':<22}{item['description']}")
+        params = ", ".join(f"{p} [{item['units'].get(p) or '-'}]" for p in item["parameters"])
+        print(textwrap.fill(f"{name:<{width}}{params or '(no free parameters)'}",
+                            width=TABLE_WIDTH, subsequent_indent=" " * width))
+        print(textwrap.fill(item["description"], width=TABLE_WIDTH,
+                            initial_indent=" " * width, subsequent_indent=" " * width))
     return 0
 
 
@@ -297,7 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="simulate a flight record (CSV + TOML sidecar)")
     s.add_argument("--aircraft", default="seed",
-                   help="built-in name (seed) or TOML file (default seed)")
+                   help=aircraft_help("seed"))
     s.add_argument("--model", default="unsteady-downwash",
                    help=model_help() + " (default unsteady-downwash)")
     s.add_argument("--input", default="doublet",
@@ -339,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     f = sub.add_parser("fit", help="maximum-likelihood fit with Cramér-Rao bounds")
     f.add_argument("records", nargs="+", metavar="RECORD", help=RECORD_HELP)
-    f.add_argument("--aircraft", help="built-in name or TOML file (default: the sidecar)")
+    f.add_argument("--aircraft", help=aircraft_help("the sidecar's"))
     f.add_argument("--model", required=True, help=model_help())
     f.add_argument("--fix", action="append", metavar="NAME=VALUE",
                    help="hold a parameter at a value (may be repeated)")
@@ -364,7 +371,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr = sub.add_parser("prior", help="write the default prior of a model, for editing")
     pr.add_argument("--model", required=True, help=model_help())
     pr.add_argument("--aircraft", default="seed",
-                    help="built-in name or TOML file (default seed)")
+                    help=aircraft_help("seed"))
     pr.add_argument("--outputs", default="alpha,q,az",
                     help="comma-separated measured outputs (default alpha,q,az)")
     pr.add_argument("--out", metavar="FILE", help="prior file to write (default: print it)")
