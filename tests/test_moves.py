@@ -168,3 +168,21 @@ def test_run_sampler_stops_early_with_the_mix_and_checks_often():
     assert check_points(20, 70) == [20, 40, 60, 70]
     assert check_points(500, 20000)[-1] == 20000
     assert max(np.diff(check_points(500, 20000))) == 500
+
+
+def test_progress_bar_is_sized_to_the_work_not_the_step_limit(capsys):
+    """After the first check the bar's total follows the chain's need (50 tau, at least one
+    more block), never the 20,000-step limit, and it closes at the steps taken."""
+    import re
+
+    mean, cov = _gaussian()
+    logp = _gaussian_logp(mean, cov)
+    rng = np.random.default_rng(0)
+    start = mean + 0.1 * rng.standard_normal((W, D)) @ np.linalg.cholesky(cov).T
+    run = run_sampler(lambda x: logp(x)[:, None], start, names=[f"x{i}" for i in range(D)],
+                      seed=2, moves=default_moves(mean, cov), progress=True)
+    frames = re.findall(r"(\d+)/(\d+) \[", capsys.readouterr().err)
+    totals = [int(t) for _, t in frames]
+    assert run.converged and totals[0] == 20000
+    assert all(t <= max(run.n_steps, 1) + 500 for t in totals[2:]), totals
+    assert frames[-1] == (str(run.n_steps), str(run.n_steps))

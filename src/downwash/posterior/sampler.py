@@ -321,17 +321,18 @@ def _sample_blocks(sampler, state, max_steps: int, check_every: int,
         prev_tau = tau
     if converged:
         log.info("checkpoint already holds a converged chain")
-    # the total is the step limit; a run that converges first closes the bar at 100 %
+    # the total starts at the step limit and follows the estimated need after each check
     bar = tqdm(total=max_steps, initial=n_done, disable=not progress,
                desc="sampling (stops when converged)", unit="step", leave=False)
     try:
         for n in (p for p in points if p > n_done):
             if converged:
                 break
-            for new in sampler.sample(state, iterations=n - n_done,  # noqa: B007
+            block = n - n_done
+            for new in sampler.sample(state, iterations=block,  # noqa: B007
                                       skip_initial_state_check=n_done > 0):
                 pass
-            bar.update(n - n_done)
+            bar.update(block)
             state, n_done = new, backend.iteration
             tau = _autocorr(backend.chain[:n_done])
             converged = _is_converged(backend.chain[:n_done], tau, prev_tau, *rule)
@@ -339,7 +340,13 @@ def _sample_blocks(sampler, state, max_steps: int, check_every: int,
                 backend.commit()  # a block ends at a check point: resume replays the checks
             tau_history.append((n_done, tau))
             prev_tau = tau
-            bar.set_postfix(tau=f"{np.max(tau):.1f}", need=f"{rule[0] * np.max(tau):.0f}")
+            need = rule[0] * np.max(tau)
+            bar.set_postfix(tau=f"{np.max(tau):.1f}", need=f"{need:.0f}")
+            if np.isfinite(need) and not converged:
+                # sized to the work this chain needs (tau_factor x tau, the least number of
+                # steps, at least one more block), not to the step limit
+                bar.total = int(min(max_steps, max(np.ceil(need), rule[2], n_done + block)))
+                bar.refresh()
         if converged:
             bar.total = n_done  # sized to the work done, not to the limit it did not need
             bar.refresh()
