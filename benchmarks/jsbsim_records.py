@@ -23,10 +23,16 @@ data system. Channels, in the project's CSV + TOML format:
   body z axis (positive down, -g in level flight), not the pilot's;
 * ``airspeed``, ``density``, ``theta``.
 
-The auxiliary quantities (alpha, forces) JSBSim computes before it integrates a
-step; they are read one step later than the propagated ones (q, theta) so that
-every channel belongs to the same instant. White Gaussian sensor noise of
-realistic levels (:data:`NOISE`) is added to alpha, q, az and the elevator.
+Every channel is read after the first simulation step of its sample, when
+they all belong to the same instant: JSBSim 1.3 runs ``FGPropagate`` first in
+each step (it integrates with the derivatives of the step before), then the FCS,
+the auxiliary quantities (alpha, airspeed) and the forces of the new state.
+(Until 2026-12-17 q and theta were read before that step, 2.5 ms earlier than
+alpha and az: an unintended inter-channel skew of one simulation step.) The
+elevator set at a sample acts on the state from that instant for one sample
+period: a zero-order hold, half a sample (10 ms) behind the sampled value.
+White Gaussian sensor noise of realistic levels (:data:`NOISE`) is added to
+alpha, q, az and the elevator.
 
 The two-state truth a quasi-steady model can see
 -------------------------------------------------
@@ -57,7 +63,7 @@ C_{L_{\delta_e}}'`), i.e. :math:`M_q' = M_q + M_{\dot\alpha}(1 + Z_q)/(1 -
 Z_{\dot\alpha})` in dimensional terms. This is the truth written into each
 record (the sidecar's ``[truth]``).
 
-The unfolded derivatives come from two independent routes:
+The unfolded derivatives come from three independent routes:
 
 1. **tables**: this file evaluates the aircraft's XML functions itself
    (:class:`XmlAero`, products of properties, constants and 1-D/2-D tables)
@@ -67,9 +73,23 @@ The unfolded derivatives come from two independent routes:
    thrust times sin(alpha) (:math:`F_n = Z\cos\alpha - X\sin\alpha`);
 2. **linearisation**: JSBSim's own ``FGLinearization`` (its finite
    differences of the state derivative at the trim point, alpha and q rows,
-   elevator command column scaled by the FCS gain).
+   elevator command column scaled by the FCS gain);
+3. **outputs** (:func:`outputs_truth`): neither the XML reading nor the
+   linearisation. The record's maneuver is flown calm and noise-free and, at
+   every 400 Hz step, what JSBSim itself computed is read: the aerodynamic
+   pitching moment about the CG after its own transfer from the reference
+   point (``moments/m-aero-lbsft``), the aerodynamic and engine forces, and
+   alpha, alpha-dot, q, the elevator, V and q-bar of that step. Least squares
+   over the maneuver of ``m/(qbar S c)`` and of the normal force
+   ``-(F_z cos(alpha) - F_x sin(alpha))/(qbar S)`` on ``1, alpha, h q,
+   h alpha-dot, delta_e`` (``h = c/2V`` of the step) gives the unfolded
+   derivatives, folded as above. It also checks the pitch inertia
+   (``m_total = I_y qdot`` over the maneuver). The folded values are what
+   matters: alpha-dot is nearly a combination of the other regressors along
+   one maneuver, so the unfolded alpha-dot derivatives are poorly separated
+   (c172p Cm_alpha_dot -15 against the table's -7.3, folded Cm within 1.5 %).
 
-``tests/test_jsbsim.py`` holds the two within a stated tolerance.
+``tests/test_jsbsim.py`` holds the three within a stated tolerance.
 
 Run ``python benchmarks/jsbsim_records.py OUTDIR`` to write the records and a
 ``truths.json``; ``--measure`` fits each with the package and prints the misses
@@ -203,9 +223,9 @@ def elevator_gain(flight: Flight, fdm) -> float:
 def fly(fdm, command: np.ndarray, gain: float) -> dict[str, np.ndarray]:
     """Fly the elevator command increments (rad, one per sample, held); return the channels.
 
-    Propagated quantities (q, theta) are read after the sample's last step;
-    auxiliary ones (alpha, forces, airspeed, elevator) after the next sample's
-    first step, when JSBSim has computed them from that same state.
+    Every channel is read after the sample's first step (module docstring): the
+    propagated state (q, theta) and what JSBSim computed from it (alpha, forces,
+    airspeed, the elevator just set) then belong to the same instant.
     """
     n = command.size
     out = {k: np.empty(n) for k in ("elevator", "alpha", "q", "az", "airspeed", "density",
@@ -213,12 +233,12 @@ def fly(fdm, command: np.ndarray, gain: float) -> dict[str, np.ndarray]:
     cmd0 = fdm["fcs/elevator-cmd-norm"]
     mass = fdm["inertia/mass-slugs"] * SLUG
     for k in range(n):
-        out["q"][k] = fdm["velocities/q-rad_sec"]
-        out["theta"][k] = fdm["attitude/theta-rad"]
         fdm["fcs/elevator-cmd-norm"] = cmd0 + command[k] / gain
         for step in range(SUBSTEPS):
             fdm.run()
             if step == 0:
+                out["q"][k] = fdm["velocities/q-rad_sec"]
+                out["theta"][k] = fdm["attitude/theta-rad"]
                 out["elevator"][k] = fdm["fcs/elevator-pos-rad"]
                 out["alpha"][k] = fdm["aero/alpha-rad"]
                 out["az"][k] = fdm["forces/fbz-total-lbs"] * LBF / mass
@@ -426,12 +446,84 @@ DURATION = 20.0  # [s]
 LEAD_IN = 10.0  # [s] flown in turbulence before the record starts (a stationary gust)
 
 
-def truths(fdm, flight: Flight) -> dict[str, dict[str, float]]:
-    """The table-based unfolded and folded truths and the linearisation's, at trim."""
+STEP_OUTPUTS = {
+    "alpha": "aero/alpha-rad", "alpha_dot": "aero/alphadot-rad_sec",
+    "q_aero": "velocities/q-aero-rad_sec", "elevator": "fcs/elevator-pos-rad",
+    "vt": "velocities/vt-fps", "qbar": "aero/qbar-psf", "qdot": "accelerations/qdot-rad_sec2",
+    "m_aero": "moments/m-aero-lbsft", "m_total": "moments/m-total-lbsft",
+    "fx_aero": "forces/fbx-aero-lbs", "fz_aero": "forces/fbz-aero-lbs",
+    "fx_prop": "forces/fbx-prop-lbs", "fz_prop": "forces/fbz-prop-lbs",
+    "theta": "attitude/theta-rad", "iyy": "inertia/iyy-slugs_ft2",
+}
+"""What :func:`outputs_truth` reads from JSBSim after every simulation step."""
+
+
+def maneuver(case: Case, flight: Flight) -> tuple[np.ndarray, np.ndarray]:
+    """The record's time [s] and elevator command increment [rad]."""
+    time = np.arange(int(round(DURATION * SAMPLE_RATE)) + 1) / SAMPLE_RATE
+    return time, make_input(case.input, time, case.sign * flight.amplitude_rad, start=1.0)
+
+
+def _least_squares(y: np.ndarray, columns: Mapping[str, np.ndarray]
+                   ) -> tuple[dict[str, float], float]:
+    """Coefficients of y on a constant and the columns; residual sd / sd of y."""
+    x = np.column_stack([np.ones_like(y), *columns.values()])
+    coef, *_ = np.linalg.lstsq(x, y, rcond=None)
+    return (dict(zip(columns, (float(c) for c in coef[1:]), strict=True)),
+            float(np.std(y - x @ coef) / np.std(y)))
+
+
+def outputs_truth(case: Case) -> dict[str, dict[str, float]]:
+    """The third route (module docstring): JSBSim's own moments and forces over the maneuver.
+
+    Returns ``{"unfolded": ..., "outputs": folded, "outputs_check": {...}}``; the
+    check holds the relative residual of the two regressions, the pitch
+    inertia JSBSim's ``qdot`` implies and the ranges of V and theta flown.
+    """
+    flight = AIRCRAFT[case.aircraft]
+    fdm = trimmed(flight, seed=case.seed)
+    aircraft, condition = aircraft_of(fdm, flight)
+    gain = elevator_gain(flight, fdm)
+    _, command = maneuver(case, flight)
+    cmd0 = fdm["fcs/elevator-cmd-norm"]
+    steps = {k: [] for k in STEP_OUTPUTS}
+    for value in command:
+        fdm["fcs/elevator-cmd-norm"] = cmd0 + value / gain
+        for _ in range(SUBSTEPS):
+            fdm.run()  # propagates first: every output below belongs to the new state
+            for key, prop in STEP_OUTPUTS.items():
+                steps[key].append(fdm[prop])
+    s = {k: np.array(v) for k, v in steps.items()}
+    area, chord = fdm["metrics/Sw-sqft"], fdm["metrics/cbarw-ft"]
+    h = chord / (2 * s["vt"])
+    regressors = {"alpha": s["alpha"], "q": h * s["q_aero"], "alpha_dot": h * s["alpha_dot"],
+                  "delta_e": s["elevator"]}
+    cm, cm_residual = _least_squares(s["m_aero"] / (s["qbar"] * area * chord), regressors)
+    fx, fz = s["fx_aero"] + s["fx_prop"], s["fz_aero"] + s["fz_prop"]
+    normal = -(fz * np.cos(s["alpha"]) - fx * np.sin(s["alpha"])) / (s["qbar"] * area)
+    cl, cl_residual = _least_squares(normal, regressors)
+    unfolded = {f"CL_{k}": v for k, v in cl.items()} | {f"Cm_{k}": v for k, v in cm.items()}
+    iyy = float(np.sum(s["qdot"] * s["m_total"]) / np.sum(s["qdot"] ** 2))
+    return {"unfolded": unfolded, "outputs": fold(unfolded, aircraft, condition),
+            "outputs_check": {"Cm_residual": cm_residual, "CL_residual": cl_residual,
+                              "iyy_from_qdot": iyy, "iyy": float(s["iyy"][0]),
+                              "speed_range_fps": float(np.ptp(s["vt"])),
+                              "theta_range_rad": float(np.ptp(s["theta"]))}}
+
+
+def truths(fdm, flight: Flight, case: Case | None = None) -> dict[str, dict[str, float]]:
+    """The table-based unfolded and folded truths, the linearisation's and (given the
+    case) the outputs route's (its own calm, noise-free flight of the maneuver)."""
     aircraft, condition = aircraft_of(fdm, flight)
     unfolded = table_derivatives(fdm, flight)
-    return {"unfolded": unfolded, "tables": fold(unfolded, aircraft, condition),
-            "linearisation": linearised_truth(fdm, flight, aircraft, condition)}
+    out = {"unfolded": unfolded, "tables": fold(unfolded, aircraft, condition),
+           "linearisation": linearised_truth(fdm, flight, aircraft, condition)}
+    if case is not None:
+        route = outputs_truth(case)
+        out["outputs"] = route["outputs"]
+        out["outputs_unfolded"] = route["unfolded"]
+        out["outputs_check"] = route["outputs_check"]
+    return out
 
 
 def make_record(case: Case) -> tuple[Record, dict[str, dict[str, float]]]:
@@ -439,13 +531,12 @@ def make_record(case: Case) -> tuple[Record, dict[str, dict[str, float]]]:
     flight = AIRCRAFT[case.aircraft]
     fdm = trimmed(flight, seed=case.seed)
     aircraft, condition = aircraft_of(fdm, flight)
-    truth = truths(fdm, flight)
+    truth = truths(fdm, flight, case)
     gain = elevator_gain(flight, fdm)
     set_turbulence(fdm, case.turbulence)
     if case.turbulence != "none":
         fly(fdm, np.zeros(int(LEAD_IN * SAMPLE_RATE)), gain)
-    time = np.arange(int(round(DURATION * SAMPLE_RATE)) + 1) / SAMPLE_RATE
-    command = make_input(case.input, time, case.sign * flight.amplitude_rad, start=1.0)
+    time, command = maneuver(case, flight)
     channels = fly(fdm, command, gain)
     rng = np.random.default_rng(1000 + case.seed)
     for name, sd in NOISE.items():
@@ -464,6 +555,31 @@ def make_record(case: Case) -> tuple[Record, dict[str, dict[str, float]]]:
     record = Record(time, channels, aircraft=aircraft, flight=condition, name=case.name,
                     notes=notes, truth=dict(truth["tables"]))
     return record, truth
+
+
+HOLD = 0.5 / SAMPLE_RATE  # [s]
+"""The elevator's zero-order hold: the aerodynamics see each sample for one period,
+on average half a sample after the sampled value (module docstring)."""
+
+
+def delay_input(record: Record, delay: float) -> Record:
+    """The record with its elevator delayed by ``delay`` [s] (exact, in the frequency domain).
+
+    For the known hold of these records (:data:`HOLD`): what an estimator that
+    modelled the data system would see. The elevator less the straight line
+    between its end values is zero-padded to four times its length, shifted by
+    ``exp(-j omega delay)`` and the line added back.
+    """
+    x = record.channels["elevator"]
+    n = x.size
+    line = x[0] + (x[-1] - x[0]) * np.arange(n) / (n - 1)
+    spectrum = np.fft.rfft(x - line, 4 * n)
+    omega = 2 * np.pi * np.fft.rfftfreq(4 * n, 1.0 / record.sample_rate)
+    shifted = np.fft.irfft(spectrum * np.exp(-1j * omega * delay), 4 * n)[:n] + line
+    notes = (*record.notes, f"elevator delayed by {delay * 1e3:g} ms (the known input hold)")
+    return Record(record.time, {**record.channels, "elevator": shifted},
+                  aircraft=record.aircraft, flight=record.flight, name=record.name,
+                  notes=notes, truth=record.truth)
 
 
 def write_cases(outdir: Path, cases=CASES, *, force: bool = True) -> dict[str, dict]:
