@@ -636,14 +636,24 @@ def misses(estimates: Mapping[str, tuple[float, float]], truth: Mapping[str, flo
                 float((estimates[p][0] - truth[p]) / estimates[p][1])) for p in PARAMS}
 
 
+DIAGNOSE_RUNS = {"diagnose": ("auto", False), "diagnose-white": ("white", False),
+                 "diagnose-hold-removed": ("auto", True)}
+"""diagnose runs of :func:`measure`: (noise model, elevator delayed by :data:`HOLD`)."""
+
+
 def measure(record: Record) -> dict[str, dict]:
-    """diagnose (quasi-steady start) and fit (quasi-steady, +time-delay) of one record."""
+    """diagnose (quasi-steady start; default and white noise model; and with the known
+    input hold removed) and fit (quasi-steady, +time-delay) of one record."""
     out = {}
-    result = diagnose([record], model="quasi-steady")
-    final = result.data["final"]
-    out["diagnose"] = {"model": final["model"], "band": list(result.band.band_rad_s),
+    for method, (noise_model, hold_removed) in DIAGNOSE_RUNS.items():
+        rec = delay_input(record, HOLD) if hold_removed else record
+        result = diagnose([rec], model="quasi-steady", noise_model=noise_model)
+        final = result.data["final"]
+        out[method] = {"model": final["model"], "band": list(result.band.band_rad_s),
+                       "noise_model": final.get("noise_model"),
+                       "marginalised": result.data.get("marginalised", {}),
                        "misses": misses(final["estimates"], record.truth)}
-    spectrum = record_spectrum(record, tuple(result.band.band_rad_s))
+    spectrum = record_spectrum(record, tuple(out["diagnose"]["band"]))
     for name in ("quasi-steady", "quasi-steady+time-delay"):
         res = fit(spectrum, build_model(name, record.aircraft, record.flight))
         table = res.estimate_table()
@@ -687,7 +697,7 @@ def main(argv=None) -> int:
         print(case.name, json.dumps(results[case.name]), flush=True)
     (args.outdir / "measured.json").write_text(json.dumps(results, indent=1) + "\n",
                                                encoding="utf-8")
-    for method in ("diagnose", "quasi-steady", "quasi-steady+time-delay"):
+    for method in (*DIAGNOSE_RUNS, "quasi-steady", "quasi-steady+time-delay"):
         for turb in (None, False, True):
             for names in (("Cm_alpha", "Cm_q", "Cm_delta_e"), ("CL_alpha", "CL_q", "CL_delta_e")):
                 rms, within, n = summarise(results, method, names, turb)

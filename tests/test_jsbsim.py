@@ -3,24 +3,36 @@
 benchmarks/jsbsim_records.py flew them (Cessna 172P and Cessna 310, 3-2-1-1 on
 the elevator, realistic noise on alpha, q, az and the elevator, one calm and one
 in moderate Milspec Dryden turbulence each) and wrote the two-state truth
-(alpha-dot folded in) two ways: from its own reading of the aircraft's XML
-tables and from JSBSim's linearisation. These tests need no JSBSim; the last
-one regenerates a record live when jsbsim is importable.
+(alpha-dot folded in) three ways: from its own reading of the aircraft's XML
+tables, from JSBSim's linearisation, and from JSBSim's own pitching moment and
+forces over the maneuver flown calm and noise-free (regenerated on 2026-12-17
+with ``python benchmarks/jsbsim_records.py /tmp/jsbrec3 --tests tests/data/jsbsim``).
+These tests need no JSBSim; the last one regenerates a record live when jsbsim
+is importable.
 
 What is checked:
 
-* the two truths agree (:data:`TRUTH_TOLERANCE`): the truth does not rest on
-  one reading of the simulator;
+* the three truths agree (:data:`TRUTH_TOLERANCE`, :data:`OUTPUTS_TOLERANCE`):
+  the truth does not rest on one reading of the simulator, nor on the pitch
+  inertia the conversion uses (JSBSim's ``m_total = I_y qdot`` over the flight);
 * the records are well formed (channels, units, sampling, sidecar, truth);
 * the package against them: on the calm records ``fit`` with
   ``quasi-steady+time-delay`` recovers CL_alpha and Cm_delta_e within 10 %
   (:data:`RELATIVE`) and finds a delay of the order of the half-sample hold
-  (10 ms; measured 14 +- 2 and 15 +- 7 ms).
+  (10 ms; measured 12.3 +- 1.6 and 14.3 +- 7.1 ms);
+* the elevator's zero-order hold (the records' one deliberate data-system
+  effect, 10 ms) explains the common offset of the calm c310's Cm
+  derivatives: plain ``quasi-steady`` misses Cm_q and Cm_delta_e by more than
+  15 % with it (measured +25.6 %, +25.1 %) and all three Cm within
+  :data:`RELATIVE` once the known hold is removed from the elevator
+  (measured c310 -4.6 %, +7.2 %, +7.0 %; c172p -2.8 %, -1.9 %, -3.7 %). A truth
+  off by the 18-31 % once suspected fails this.
   The stricter check, every derivative within a few of its reported standard
   errors, fails today (benchmarks/RESULTS.md, "JSBSim records") and is marked
   xfail for issue 11.
 """
 
+import dataclasses
 import importlib.util
 import json
 import sys
@@ -47,6 +59,17 @@ TRUTH_TOLERANCE = {"CL_alpha": 0.01, "CL_q": 0.002, "CL_delta_e": 0.001,
 (measured: c310 CL_alpha 0.8 %, the lift of the propeller or its inflow, which
 the tables do not hold; c172p Cm_alpha 0.14 %; the others below 0.06 %)."""
 
+OUTPUTS_TOLERANCE = {"CL_alpha": 0.01, "CL_q": 0.02, "CL_delta_e": 0.01,
+                     "Cm_alpha": 0.02, "Cm_q": 0.01, "Cm_delta_e": 0.01}
+"""Largest relative difference of the table-based truth and JSBSim's own moments
+and forces regressed over the maneuver (measured: c172p Cm_alpha 1.49 %, Cm_delta_e
+0.80 %, Cm_q 0.62 %; c310 CL_q 0.97 %; the rest below 0.5 %). The regression
+sees the effective slopes over a 2 deg maneuver, the tables the tangent at trim:
+the c172p's elevator term carries the propeller wash (speed and thrust), whence
+its larger regression residual (0.7 % of the moment's variation)."""
+
+HOLD = 0.01  # [s] half a sample at 50 Hz: the elevator's zero-order hold
+
 RELATIVE = 0.10
 """Relative error allowed for CL_alpha and Cm_delta_e on the calm records
 (measured on the committed ones: c172p +2 %, +5.4 %; c310 -7.7 %, +2 %)."""
@@ -61,6 +84,19 @@ def test_truth_from_tables_agrees_with_jsbsim_linearisation(name):
     tables, lin = TRUTHS[name]["tables"], TRUTHS[name]["linearisation"]
     for p in PARAMS:
         assert abs(tables[p] - lin[p]) <= TRUTH_TOLERANCE[p] * abs(lin[p]), (p, tables[p], lin[p])
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_truth_from_tables_agrees_with_jsbsim_own_moments_and_forces(name):
+    tables, outputs = TRUTHS[name]["tables"], TRUTHS[name]["outputs"]
+    for p in PARAMS:
+        assert abs(tables[p] - outputs[p]) <= OUTPUTS_TOLERANCE[p] * abs(tables[p]), \
+            (p, tables[p], outputs[p])
+    check = TRUTHS[name]["outputs_check"]
+    # the pitch inertia of the conversion is the one JSBSim's dynamics use
+    assert check["iyy_from_qdot"] == pytest.approx(check["iyy"], rel=1e-4)
+    # linear over the maneuver: the regressions leave below 1 % of the variation
+    assert check["Cm_residual"] < 0.01 and check["CL_residual"] < 0.01
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -107,9 +143,50 @@ def test_fit_recovers_lift_slope_and_control_power_on_calm_records(name):
     assert 0.005 < delay < 0.03 and se < 0.01  # the hold of the input: about half a sample
 
 
+def _delayed_elevator(rec, delay):
+    """The record with its elevator delayed by ``delay`` [s] in the frequency domain.
+
+    Written here independently of the benchmark's ``delay_input``: the elevator
+    less the line between its ends, zero-padded to 4 N, times exp(-j omega delay).
+    """
+    x = rec.channel("elevator")
+    n = x.size
+    line = np.linspace(x[0], x[-1], n)
+    omega = 2 * np.pi * np.fft.rfftfreq(4 * n, 1.0 / rec.sample_rate)
+    y = np.fft.irfft(np.fft.rfft(x - line, 4 * n) * np.exp(-1j * omega * delay), 4 * n)
+    return dataclasses.replace(rec, channels={**rec.channels, "elevator": y[:n] + line})
+
+
+def test_delay_by_fourier_shift_is_exact_on_a_smooth_signal():
+    t = np.arange(1001) * 0.02
+    x = np.exp(-(((t - 10.0) / 1.5) ** 2))
+    rec = dataclasses.replace(_record(CALM[0]), time=t, channels={
+        "elevator": x, "alpha": x, "q": x, "az": x})
+    shifted = _delayed_elevator(rec, HOLD).channel("elevator")
+    np.testing.assert_allclose(shifted, np.exp(-(((t - 10.0 - HOLD) / 1.5) ** 2)), atol=1e-9)
+
+
+@pytest.mark.parametrize("name", CALM)
+def test_input_hold_explains_the_common_cm_offset(name):
+    """Plain quasi-steady: the known 10 ms hold removed, every Cm within RELATIVE; on the
+    twin (its fast short-period root near 23 rad/s lies above the band) the hold
+    left in biases Cm_q and Cm_delta_e by more than 15 %, all in the same direction."""
+    rec = _record(name)
+    model = build_model("quasi-steady", rec.aircraft, rec.flight)
+    held = fit(record_spectrum(rec, BAND), model).estimate_table()
+    removed = fit(record_spectrum(_delayed_elevator(rec, HOLD), BAND), model).estimate_table()
+    cm = ("Cm_alpha", "Cm_q", "Cm_delta_e")
+    for p in cm:
+        assert abs(removed[p][0] - rec.truth[p]) < RELATIVE * abs(rec.truth[p]), (p, removed[p])
+    if name.startswith("c310"):
+        for p in ("Cm_q", "Cm_delta_e"):
+            assert held[p][0] / rec.truth[p] < 0.85, (p, held[p])  # magnitude too small
+        assert all(held[p][0] / rec.truth[p] < removed[p][0] / rec.truth[p] for p in cm)
+
+
 @pytest.mark.xfail(strict=False, reason="issue 11: on independent records the reported "
-                   "standard errors are too small (measured: c172p Cm_alpha -3.6 SE, c310 CL_alpha "
-                   "-3.3 SE; RESULTS.md)")
+                   "standard errors are too small (measured 2026-12-17: c172p Cm_alpha -3.3, "
+                   "Cm_delta_e -3.3 SE; c310 CL_alpha -3.1 SE; RESULTS.md)")
 @pytest.mark.parametrize("name", CALM)
 def test_fit_is_within_three_standard_errors_on_calm_records(name):
     rec, table = _fit(name)
