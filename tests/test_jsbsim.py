@@ -25,8 +25,14 @@ What is checked:
   derivatives: plain ``quasi-steady`` misses Cm_q and Cm_delta_e by more than
   15 % with it (measured +25.6 %, +25.1 %) and all three Cm within
   :data:`RELATIVE` once the known hold is removed from the elevator
-  (measured c310 -4.6 %, +7.2 %, +7.0 %; c172p -2.8 %, -1.9 %, -3.7 %). A truth
-  off by the 18-31 % once suspected fails this.
+  (measured, (estimate - truth)/|truth|: c310 -4.6 %, +7.2 %, +7.0 %; c172p -2.8 %,
+  -1.9 %, -3.7 %). A truth off by the 18-31 % once suspected fails this: with every
+  true Cm scaled by 0.8 or 1.2 the misses are 13-31 % (checked);
+* on the turbulent records the true Cm lie inside the 99 % likelihood-ratio region
+  under the correlated band noise model (the Wald intervals there are too narrow:
+  benchmarks/RESULTS.md); with the true Cm scaled by 0.8 / 1.2 the ratio is 13.7 / 18.2
+  on the c172p (fails), 5.3 / 13.4 on the c310 (its Cm are barely determined in
+  turbulence).
   The stricter check, every derivative within a few of its reported standard
   errors, fails today (benchmarks/RESULTS.md, "JSBSim records") and is marked
   xfail for issue 11.
@@ -182,6 +188,27 @@ def test_input_hold_explains_the_common_cm_offset(name):
         for p in ("Cm_q", "Cm_delta_e"):
             assert held[p][0] / rec.truth[p] < 0.85, (p, held[p])  # magnitude too small
         assert all(held[p][0] / rec.truth[p] < removed[p][0] / rec.truth[p] for p in cm)
+
+
+TURBULENT = [n for n in NAMES if "-none-" not in n]
+CHI2_3_99 = 11.345  # 99 % quantile of chi-square with 3 degrees of freedom
+
+
+@pytest.mark.parametrize("name", TURBULENT)
+def test_truth_is_inside_the_likelihood_region_in_turbulence(name):
+    """Under the correlated band noise model, the true Cm lie inside the 99 % likelihood-
+    ratio region of plain quasi-steady (2 (max logL - logL at the true Cm) < chi2_3 99 %),
+    even where the Wald interval misses them (measured: ratio 2.0 on the c172p and 9.7 on
+    the c310, whose Wald misses are 3.1-3.8 SE; white noise gives 1.5 and 21.4). The maximum
+    is the better of the default start and a start at the truth (local optima)."""
+    rec = _record(name)
+    spec = record_spectrum(rec, BAND)
+    model = build_model("quasi-steady", rec.aircraft, rec.flight)
+    best = max(fit(spec, model, noise_model="bands-correlated").loglik,
+               fit(spec, model, noise_model="bands-correlated", start=dict(rec.truth)).loglik)
+    at_truth = fit(spec, model, noise_model="bands-correlated",
+                   fixed={p: rec.truth[p] for p in ("Cm_alpha", "Cm_q", "Cm_delta_e")})
+    assert 0.0 <= 2 * (best - at_truth.loglik) < CHI2_3_99
 
 
 @pytest.mark.xfail(strict=False, reason="issue 11: on independent records the reported "
