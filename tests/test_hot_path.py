@@ -172,6 +172,34 @@ def test_residual_sums_follow_a_changed_noise_psd(record):
                                atol=0)
 
 
+@pytest.mark.parametrize("end_terms", [True, False], ids=["end", "no-end"])
+@pytest.mark.parametrize("outputs", OUTPUT_SETS, ids=[",".join(o) for o in OUTPUT_SETS])
+@pytest.mark.parametrize("name", MODELS[::3] + MODELS[-3:])
+def test_squared_residuals_in_chunks_equal_the_residuals_through_predict(
+        record, name, outputs, end_terms):
+    """The pointwise log-likelihood's fast path: per frequency, one walker at a time as truth.
+
+    Chunks of 4 over 11 walkers (a padded last chunk), bad walkers inside, and
+    output weights far apart (the end states' weighted least squares).
+    """
+    lk, model = _likelihood(record, name, outputs, end_terms)
+    lk = lk.with_noise(lk.noise_psd * np.geomspace(1e-2, 1e2, len(outputs)))
+    good = _walkers(model, 8, seed=3)
+    batch = np.concatenate([good[:3], _bad_walkers(model, good), good[3:]])
+    is_bad = np.zeros(len(batch), bool)
+    is_bad[3:6] = True
+    sq = lk.hot_squared_residuals(batch, chunk=4)
+    assert sq.shape == (len(batch), len(outputs), lk.n_freq)
+    expected = np.array([np.abs(lk.residuals(th[None])[0]) ** 2 for th in good])
+    np.testing.assert_allclose(sq[~is_bad], expected, rtol=RTOL, atol=1e-14 * expected.max())
+    assert np.all(np.isposinf(sq[is_bad]))
+    np.testing.assert_allclose(lk.hot_squared_residuals(good), expected, rtol=RTOL,
+                               atol=1e-14 * expected.max())
+    pointwise = lk.noise_model.pointwise(expected)
+    np.testing.assert_allclose(lk.pointwise_log_likelihood(good), pointwise, rtol=RTOL,
+                               atol=1e-12 * np.abs(pointwise).max())
+
+
 def test_results_are_not_overwritten_by_the_next_call(record):
     lk, model = _likelihood(record, "quasi-steady", ("alpha", "q", "az"), True)
     theta = _walkers(model, 4)

@@ -241,7 +241,7 @@ class SpectrumLikelihood(Likelihood):
         """
         if not self._noise.hot:
             return self._noise.pointwise_residuals(self.safe_residuals(theta), sigma)
-        return self._noise.pointwise(self.squared_residuals(theta), sigma)
+        return self._noise.pointwise(self.hot_squared_residuals(theta), sigma)
 
     def coefficient_variance(self, sigma: np.ndarray) -> np.ndarray:
         """Variance of the Fourier coefficients for sampled noise levels ``sigma``.
@@ -274,40 +274,108 @@ class SpectrumLikelihood(Likelihood):
         if work is None:  # end terms of a record without a length: E = 0, singular
             self.prepared.check(theta)
             return np.full((theta.shape[0], self.n_outputs), np.inf)
-        u, z, out, m, f = work[2:]
         try:
-            with np.errstate(all="ignore"):
-                self.prepared.response_columns(theta, u, end_columns=end, out=out)
-                r = out[:, 0]  # (n_out, B, nf): the model minus the data
-                r -= z
-                c = out.view(float)  # (n_out, n_col, B, 2 nf)
-                if not end:
-                    q = np.vecdot(c[:, 0], c[:, 0]).T
-                else:
-                    # m[o] = rho, g0, g1, gram00, gram01, gram11 of output o, each (B,)
-                    np.vecdot(c[:, :1], c, out=m[:, 0:3])
-                    np.vecdot(c[:, 1:2], c[:, 1:], out=m[:, 3:5])
-                    np.vecdot(c[:, 2], c[:, 2], out=m[:, 5])
-                    # weighted sums over outputs: b = s[1:3] and the 2x2 matrix s[3:6]
-                    s = (self._noise.weights @ m.reshape(self.n_outputs, -1)).reshape(6, -1)
-                    b, a = s[1:3], s[3:6]  # a = (a00, a01, a11)
-                    a[::2] += 1e-12 * (a[0] + a[2])
-                    det = a[0] * a[2] - a[1] * a[1]
-                    x = (a[2::-2] * b - a[1] * b[::-1]) / det  # (x0, x1), Cramer's rule
-                    # q = v^T M v with v = (1, -x0, -x1): the six sums times f
-                    np.multiply(x, -2.0, out=f[1:3])
-                    np.multiply(x[0], x, out=f[3:5])
-                    np.multiply(x[1], x[1], out=f[5])
-                    f[4] *= 2.0
-                    q = np.einsum("okb,kb->bo", m, f)
-                    # never below 1e-300 rho (rounding), as before (rho >= 0, so the old
-                    # max(rho, 1e-300) only ever changed 1e-300 * rho from 0 to 0)
-                    np.maximum(q, 1e-300 * m[:, 0].T, out=q)
+            q, _ = self._hot_sums(theta, work, end)
         finally:
             self._work[theta.shape[0]] = work
         if not np.isfinite(q).all():
             q[~np.all(np.isfinite(q), axis=-1)] = np.inf
         return q
+
+    def _hot_sums(self, theta: np.ndarray, work: tuple, end: bool
+                  ) -> tuple[np.ndarray, np.ndarray | None]:
+        """The body of :meth:`residual_sums` on a batch's work arrays.
+
+        Returns the profiled sums ``q`` ``(B, n_out)`` and, with end terms, the
+        profiled end states ``x`` ``(2, B)`` (in the rotated frame of the end
+        columns); ``work``'s array ``out`` then holds the model minus the data
+        (column 0) and the two end columns.
+        """
+        u, z, out, m, f = work[2:]
+        with np.errstate(all="ignore"):
+            self.prepared.response_columns(theta, u, end_columns=end, out=out)
+            r = out[:, 0]  # (n_out, B, nf): the model minus the data
+            r -= z
+            c = out.view(float)  # (n_out, n_col, B, 2 nf)
+            if not end:
+                return np.vecdot(c[:, 0], c[:, 0]).T, None
+            # m[o] = rho, g0, g1, gram00, gram01, gram11 of output o, each (B,)
+            np.vecdot(c[:, :1], c, out=m[:, 0:3])
+            np.vecdot(c[:, 1:2], c[:, 1:], out=m[:, 3:5])
+            np.vecdot(c[:, 2], c[:, 2], out=m[:, 5])
+            # weighted sums over outputs: b = s[1:3] and the 2x2 matrix s[3:6]
+            s = (self._noise.weights @ m.reshape(self.n_outputs, -1)).reshape(6, -1)
+            b, a = s[1:3], s[3:6]  # a = (a00, a01, a11)
+            a[::2] += 1e-12 * (a[0] + a[2])
+            det = a[0] * a[2] - a[1] * a[1]
+            x = (a[2::-2] * b - a[1] * b[::-1]) / det  # (x0, x1), Cramer's rule
+            # q = v^T M v with v = (1, -x0, -x1): the six sums times f
+            np.multiply(x, -2.0, out=f[1:3])
+            np.multiply(x[0], x, out=f[3:5])
+            np.multiply(x[1], x[1], out=f[5])
+            f[4] *= 2.0
+            q = np.einsum("okb,kb->bo", m, f)
+            # never below 1e-300 rho (rounding), as before (rho >= 0, so the old
+            # max(rho, 1e-300) only ever changed 1e-300 * rho from 0 to 0)
+            np.maximum(q, 1e-300 * m[:, 0].T, out=q)
+        return q, x
+
+    def hot_squared_residuals(self, theta: np.ndarray, chunk: int | None = None) -> np.ndarray:
+        """:meth:`squared_residuals` on the hot path of :meth:`residual_sums`, in chunks.
+
+        The same numbers (to rounding) for the white noise model: per chunk of
+        walkers the model columns come from
+        :meth:`PreparedModel.response_columns`, the end states are profiled from
+        the same Gram sums as :meth:`residual_sums`, and the squared moduli of
+        the corrected residuals ``r - x_0 E_alpha - x_1 E_q`` are taken per
+        frequency (the end columns' unit-modulus factor ``-exp(-j omega T)``,
+        moved onto the data, leaves every modulus unchanged). A walker with any
+        non-finite value gets ``inf`` everywhere. Falls back to
+        :meth:`squared_residuals` where the hot path does not apply (coloured
+        noise models, more than two end states, a record without a length).
+
+        Parameters
+        ----------
+        theta : ndarray
+            Shape ``(B, n_params)``.
+        chunk : int, optional
+            Walkers per chunk (default: about 32,768 coefficients' worth).
+
+        Returns
+        -------
+        ndarray
+            Shape ``(B, n_out, nf)``.
+        """
+        theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        end = self.spectrum.end_terms
+        nb = theta.shape[0]
+        if (not self._noise.hot or nb == 0 or (end and (
+                getattr(self.prepared, "n_end_states", 2) != 2
+                or not np.isfinite(self.spectrum.duration)))):
+            return self.squared_residuals(theta)
+        chunk = int(chunk or max(16, 32768 // max(1, self.n_freq * self.n_outputs)))
+        sq = np.empty((nb, self.n_outputs, self.n_freq))
+        for lo in range(0, nb, chunk):
+            part = theta[lo:lo + chunk]
+            if part.shape[0] < chunk and nb > chunk:  # one batch size: pad the last chunk
+                part = np.concatenate([part, np.repeat(part[-1:], chunk - part.shape[0], 0)])
+            work = self._residual_work(part.shape[0])
+            try:
+                _, x = self._hot_sums(part, work, end)
+                out = work[4]
+                with np.errstate(all="ignore"):
+                    r = out[:, 0]  # (n_out, B, nf)
+                    if end:
+                        r = r - x[0][:, None] * out[:, 1] - x[1][:, None] * out[:, 2]
+                    block = (r.real**2 + r.imag**2).transpose(1, 0, 2)
+            finally:
+                self._work[part.shape[0]] = work
+            n = min(chunk, nb - lo)
+            sq[lo:lo + n] = block[:n]
+        bad = ~np.all(np.isfinite(sq), axis=(-2, -1))
+        if np.any(bad):
+            sq[bad] = np.inf
+        return sq
 
     def _residual_work(self, batch: int) -> tuple | None:
         """Cached arrays of :meth:`residual_sums` for a batch size, taken out of the cache.
