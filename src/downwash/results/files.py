@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+import sys
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from downwash._files import atomic_path, check_output
@@ -16,9 +18,45 @@ def save_result(tree, path: str | Path, *, force: bool = False,
                 inputs: Sequence[str | Path] = ()) -> Path:
     """Write a DataTree to NetCDF atomically (refusing to overwrite without ``force``)."""
     path = check_output(path, force=force, inputs=inputs)
-    with atomic_path(path) as tmp:
+    with atomic_path(path) as tmp, _without_dask():
         tree.to_netcdf(tmp, engine="h5netcdf")
     return path
+
+
+class _RefuseDask:
+    """An import finder failing every import of dask or distributed (:func:`_without_dask`)."""
+
+    def find_spec(self, name: str, path=None, target=None):  # noqa: ANN001 - finder protocol
+        """Raise ``ModuleNotFoundError`` for dask and distributed; ``None`` (not mine) else."""
+        if name.partition(".")[0] in ("dask", "distributed"):
+            raise ModuleNotFoundError(f"No module named {name!r} (not imported while a "
+                                      "result is written)", name=name)
+        return None
+
+
+@contextlib.contextmanager
+def _without_dask() -> Iterator[None]:
+    """Keep xarray's writer from importing dask (about 0.5-1 s) when dask is not loaded yet.
+
+    xarray's ``to_netcdf`` asks dask for its scheduler on every write, importing
+    dask (and distributed) if they are installed, even for a tree of numpy
+    arrays. A tree built before dask was imported holds no dask array, so its
+    write needs no dask scheduler: while it is written, a finder at the front
+    of ``sys.meta_path`` makes ``import dask`` fail (Python's import protocol:
+    an ``ImportError`` from ``find_spec`` propagates), which sends xarray down
+    its path for an environment without dask (a plain threading lock). Nothing
+    changes when dask is already imported (the caller may hold dask arrays),
+    and the finder is removed afterwards, so a later ``import dask`` works.
+    """
+    if "dask" in sys.modules:
+        yield
+        return
+    finder = _RefuseDask()
+    sys.meta_path.insert(0, finder)
+    try:
+        yield
+    finally:
+        sys.meta_path.remove(finder)
 
 
 def load_result(path: str | Path):
