@@ -165,24 +165,36 @@ def run(quick: bool = False) -> dict:
                        model=model.name)
     band = suggest_band(rec)
     seed = 1
-    t0 = time.perf_counter()
-    spec = record_spectrum(rec, band, outputs=("alpha", "q"))
-    ours = sample_posterior(spec, model, prior, seed=seed)
-    wall_ours = time.perf_counter() - t0
+    # the first run in a process also pays the sampler's imports (emcee, h5py, arviz_base):
+    # timed apart; the figure is the second run (the same work, warm)
+    from bench_common import ref_loop
+
+    ref_before = ref_loop()
+    walls = []
+    for _ in range(2):
+        t0 = time.perf_counter()
+        spec = record_spectrum(rec, band, outputs=("alpha", "q"))
+        ours = sample_posterior(spec, model, prior, seed=seed)
+        walls.append(time.perf_counter() - t0)
+    wall_ours = walls[-1]
     draws = ours.run.draws()
     ess_ours = _ess(draws)
     flat = draws.reshape(-1, draws.shape[-1])
+    doc["ref_loop_s_before_downwash"] = ref_before
     doc["downwash"] = {
         "band_rad_s": list(band), "n_freq": spec.n_freq, "wall_s": wall_ours,
+        "wall_first_run_s": walls[0],
         "sampler_wall_s": ours.run.wall_time_s, "n_steps": ours.run.n_steps,
         "n_walkers": ours.run.n_walkers, "converged": bool(ours.run.converged),
         "max_tau": float(np.max(ours.run.tau)), "message": ours.run.message,
         "ess_bulk": dict(zip(PARAMS, ess_ours, strict=True)), "min_ess": min(ess_ours),
         "ess_per_s": min(ess_ours) / wall_ours,
+        "ess_per_s_first_run": min(ess_ours) / walls[0],
         "means": dict(zip(PARAMS, map(float, flat.mean(0)), strict=True)),
         "sds": dict(zip(PARAMS, map(float, flat.std(0, ddof=1)), strict=True)),
         "ml": dict(zip(PARAMS, map(float, ours.fit.estimates), strict=True)),
-        "likelihood_evaluations": int(ours.log_posterior.n_calls * 16),
+        # walker-evaluations of the sampler (the ML fit's few hundred are not counted)
+        "likelihood_evaluations": int(ours.run.n_steps * ours.run.n_walkers),
     }
     py, how = aeroid_python()
     doc["aeroid_environment"] = how
@@ -214,8 +226,10 @@ def run(quick: bool = False) -> dict:
         out = Path(tmp) / "out.json"
         env = dict(os.environ)
         env.pop("PYTHONPATH", None)
+        ref_peer = ref_loop()
         done = subprocess.run([str(py), __file__, "--peer", str(Path(tmp) / "spec.json"),
                                str(out)], capture_output=True, text=True, env=env, check=False)
+        doc["ref_loop_s_before_aeroid"] = ref_peer
         if done.returncode != 0:
             doc.update({"peer_failed": True, "note": f"aeroid run failed: {done.stderr[-2000:]}"})
             return doc
@@ -248,6 +262,7 @@ def run(quick: bool = False) -> dict:
     doc["agreement"] = agree
     doc["max_abs_shift_sd"] = max(abs(a["shift_in_downwash_sd"]) for a in agree.values())
     doc["ess_per_s_ratio"] = doc["downwash"]["ess_per_s"] / peer["ess_per_s"]
+    doc["ess_per_s_ratio_first_run"] = doc["downwash"]["ess_per_s_first_run"] / peer["ess_per_s"]
     return doc
 
 
@@ -280,8 +295,9 @@ def markdown(doc: dict) -> list[str]:
         f"({doc['aeroid_environment']}): `infer(backend=\"jax\")`, {a['n_steps']} steps, "
         f"burn-in {a['burn_in']}, its own noise sigmas sampled.", "",
         "| | downwash | aeroid (jax backend) |", "|---|---|---|",
-        f"| wall time [s] | {d['wall_s']:.2f} (sampler {d['sampler_wall_s']:.2f}) | "
-        f"{a['wall_s']:.1f} |",
+        f"| wall time [s] | {d['wall_s']:.2f} (sampler {d['sampler_wall_s']:.2f}; first run "
+        f"in the process {d.get('wall_first_run_s', float('nan')):.2f}) | "
+        f"{a['wall_s']:.1f} (jit compile included) |",
         f"| steps x walkers | {d['n_steps']} x {d['n_walkers']} | {a['n_steps']} x "
         f"{a['n_walkers']} |",
         f"| converged (chain > 50 tau) | {d['converged']} (max tau {d['max_tau']:.0f}) | "
@@ -295,7 +311,11 @@ def markdown(doc: dict) -> list[str]:
         f"{1e6 * d['sampler_wall_s'] / d['likelihood_evaluations']:.1f}"
         f" (sampler wall / walker-evaluations) | {1e6 * a['s_per_eval_jax']:.0f} (jax RK4); "
         f"{1e6 * a['numpy_backend_s_per_eval']:.0f} (default solve_ivp backend) |",
-        "", f"ESS/s ratio downwash / aeroid (jax): {doc['ess_per_s_ratio']:.0f} x. With "
+        f"| reference loop before the run [s] | {doc.get('ref_loop_s_before_downwash', 0):.3f} | "
+        f"{doc.get('ref_loop_s_before_aeroid', 0):.3f} |",
+        "", f"ESS/s ratio downwash / aeroid (jax): {doc['ess_per_s_ratio']:.0f} x (downwash's "
+        f"first run in its process, imports included: "
+        f"{doc.get('ess_per_s_ratio_first_run', float('nan')):.0f} x). With "
         "aeroid's default backend (solve_ivp) the same run would take about "
         f"{a['numpy_backend_projected_wall_s'] / 3600:.1f} h (measured cost per evaluation "
         f"x {a['n_evaluations']} evaluations), an ESS/s of about "

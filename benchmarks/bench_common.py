@@ -189,3 +189,20 @@ def environment() -> dict:
 def load_average() -> list[float]:
     """1-, 5- and 15-minute load averages."""
     return [round(v, 2) for v in os.getloadavg()]
+
+
+def ref_loop(best_of: int = 3) -> float:
+    """Seconds of a fixed pure-Python loop (2,000,000 ``s += i * 0.5``): the machine's speed now.
+
+    Best of ``best_of`` runs; about 0.12 s on a quiet day on this project's
+    machine. Recorded beside every absolute time (the same loop as
+    ``bench_process.ref_loop`` and ``bench_ab``'s children).
+    """
+    best = float("inf")
+    for _ in range(best_of):
+        t0 = time.perf_counter()
+        s = 0.0
+        for i in range(2_000_000):
+            s += i * 0.5
+        best = min(best, time.perf_counter() - t0)
+    return best
