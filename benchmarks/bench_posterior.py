@@ -25,6 +25,7 @@ import numpy as np
 from bench_common import SEED_CASE, median, seed_prior, seed_record
 
 TARGET_S = 5.0
+TARGET_ISSUE15_S = 1.0  # issue 15's tighter target, reported beside issue 6's
 MIN_ESS = 1000.0
 
 
@@ -80,19 +81,20 @@ def profile_run(record, seed: int) -> dict:
     stats = pstats.Stats(prof)
     total = sum(v[2] for v in stats.stats.values())  # sum of tottime = profiled wall
     wanted = {
-        "sample_posterior": ("posterior.py", "sample_posterior"),
+        "sample_posterior": ("posterior/run.py", "sample_posterior"),
         "fit (ML start)": ("estimation.py", "fit"),
-        "run_sampler": ("sampling.py", "run_sampler"),
-        "LogPosterior.__call__": ("sampling.py", "__call__"),
-        "JointLikelihood.log_likelihood": ("likelihood.py", "log_likelihood"),
-        "SpectrumLikelihood.residual_sums": ("likelihood.py", "residual_sums"),
-        "PreparedModel.end_columns": ("models.py", "end_columns"),
-        "PreparedModel.response_with_end_basis": ("models.py", "response_with_end_basis"),
-        "PriorSet.log_prior": ("priors.py", "log_prior"),
-        "LogPosterior._stable": ("sampling.py", "_stable"),
-        "emcee autocorr (convergence checks)": ("autocorr.py", "integrated_time"),
-        "emcee StretchMove.propose": ("red_blue.py", "propose"),
-        "build_datatree": ("results.py", "build_datatree"),
+        "run_sampler": ("posterior/sampler.py", "run_sampler"),
+        "LogPosterior.__call__": ("posterior/logpost.py", "__call__"),
+        "log_likelihood (joint and per maneuver)": ("likelihood/whittle.py", "log_likelihood"),
+        "SpectrumLikelihood.residual_sums": ("likelihood/whittle.py", "residual_sums"),
+        "PriorSet.log_prior": ("priors/priorset.py", "log_prior"),
+        "LogPosterior._stable": ("posterior/logpost.py", "_stable"),
+        "autocorrelation (convergence checks)": ("posterior/sampler.py", "_autocorr"),
+        "IndependenceMove.propose": ("posterior/moves.py", "propose"),
+        "emcee DEMove (red-blue propose)": ("moves/red_blue.py", "propose"),
+        "build_datatree": ("results/tree.py", "build_datatree"),
+        "pointwise log-likelihood (hot_squared_residuals)": ("likelihood/whittle.py",
+                                                             "hot_squared_residuals"),
     }
     out = {}
     for label, (file, func) in wanted.items():
@@ -233,9 +235,14 @@ def summary(doc: dict) -> dict:
         setting = "no setting tried reached ESS 1000"
     status = "pass" if doc["pass"] else (f"miss by {t - TARGET_S:.2f} s ({t / TARGET_S:.2f} x)"
                                          if np.isfinite(t) else "miss")
+    status += "; issue 15's <= 1 s: " + ("pass" if t <= TARGET_ISSUE15_S else
+                                         f"miss ({t / TARGET_ISSUE15_S:.2f} x)")
+    ref = doc.get("ref_loop_s")
+    ref_text = f"; ref loop {ref['start']:.3f} s" if ref else ""
     return {"what": "time to converged posterior (seed, product free)",
-            "number": f"{t:.2f} s, {setting}; ESS/s {doc['ess_per_s']:.0f} (min over params)",
-            "target": "< 5 s", "status": status}
+            "number": f"{t:.2f} s, {setting}; ESS/s {doc['ess_per_s']:.0f} (min over params)"
+                      f"{ref_text}",
+            "target": "< 5 s (issue 6); <= 1 s (issue 15)", "status": status}
 
 
 def markdown(doc: dict) -> list[str]:
