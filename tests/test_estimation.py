@@ -166,3 +166,30 @@ def test_singular_information_names_the_collinear_parameters(seed_aircraft):
     assert {"Cm_alpha_dot", "Cm_q"} <= set(result.collinear)
     assert "CL_delta_e" not in result.collinear
     assert result.to_json()["collinear"] == list(result.collinear)
+
+
+@pytest.mark.parametrize("noise_model, worse", [("white", "eq"), ("bands-correlated", "nominal")])
+def test_fit_without_a_start_takes_the_best_of_two_starts(noise_model, worse):
+    """An independent simulator's record (JSBSim c310, moderate turbulence, an overdamped short
+    period) has two local optima; from the equation-error start alone the white fit ends
+    14 log-likelihood units below the one from the nominal values, and the correlated fit the
+    other way round. fit() with no start returns the better of both, under either noise
+    model, and "auto" keeps the better one too."""
+    from pathlib import Path
+
+    from downwash.estimation import equation_error_start
+    from downwash.records import read_record
+
+    rec = read_record(Path(__file__).parent / "data" / "jsbsim" / "c310-3211-moderate-s5.csv")
+    spec = record_spectrum(rec, (0.2 * np.pi, 12.0))
+    model = build_model("quasi-steady", rec.aircraft, rec.flight)
+    one = {"eq": fit(spec, model, noise_model=noise_model,
+                     start=equation_error_start([spec], model)),
+           "nominal": fit(spec, model, noise_model=noise_model, start={})}
+    best = fit(spec, model, noise_model=noise_model)
+    other = "nominal" if worse == "eq" else "eq"
+    assert one[other].loglik > one[worse].loglik + 10  # the record does have two optima
+    assert best.loglik == pytest.approx(one[other].loglik, abs=1e-6)
+    auto = fit(spec, model, noise_model="auto")
+    if auto.noise_model == noise_model:
+        assert auto.loglik >= best.loglik - 1e-6
