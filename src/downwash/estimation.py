@@ -780,7 +780,8 @@ def best_fit(results: Sequence[FitResult],
     Returns
     -------
     FitResult
-        The best; ties go to the first.
+        The best; the first unless another is better by more than
+        :data:`SAME_OPTIMUM`.
     """
     def objective(r: FitResult) -> float:
         if not np.isfinite(r.loglik):
@@ -791,10 +792,16 @@ def best_fit(results: Sequence[FitResult],
 
     scores = [objective(r) for r in results]
     best = int(np.argmax(scores))
-    if len(results) > 1 and scores[best] > min(scores) + 1e-6:
-        log.info("fit: the best of %d starts (log-likelihoods %s)", len(results),
-                 ", ".join(f"{v:.6g}" for v in scores))
+    if scores[best] <= scores[0] + SAME_OPTIMUM:
+        return results[0]  # the same optimum (a flat ridge): keep the first start's
+    log.info("fit: the best of %d starts (log-likelihoods %s)", len(results),
+             ", ".join(f"{v:.6g}" for v in scores))
     return results[best]
+
+
+SAME_OPTIMUM = 0.05
+"""Log-likelihood difference below which :func:`best_fit` treats two fits as one optimum
+(and keeps the first start's, so that a flat ridge does not move the answer along it)."""
 
 
 def _prior_terms(prior: Mapping[str, tuple[float, float]] | None, pmap: ParameterMap
