@@ -21,7 +21,7 @@ import pytest
 from scipy import stats
 
 from downwash.aircraft import SEED_TRUTH, builtin_aircraft
-from downwash.estimation import fit
+from downwash.estimation import equation_error_start, fit
 from downwash.models import build_model
 from downwash.records.simulate import simulate
 from downwash.spectra import record_spectrum
@@ -62,7 +62,9 @@ def _null_scores(seed: int) -> dict[str, dict]:
     if seed not in _SCORES:
         rec = simulate(MODEL, TRUTH, input="3211", seed=10_000 + seed, duration=20.0)
         spec = record_spectrum(rec, BAND)
-        fitted = fit(spec, MODEL)
+        # one start (fit's default tries two): these clean records have one optimum, and the
+        # 700-record false-alarm test would pay twice for the same null fit
+        fitted = fit(spec, MODEL, start=equation_error_start([spec], MODEL))
         _SCORES[seed] = {c: score_test(MODEL, fitted, rec, spec, c) for c in CANDIDATES}
     return _SCORES[seed]
 
