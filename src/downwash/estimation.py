@@ -514,25 +514,35 @@ def fit(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodModel, *,
             for s, p in zip(spectra, psd, strict=True)]
     scale = np.maximum(np.abs(x), 1e-2)
 
-    def residual_vector(z):
-        full = pmap.expand((z * scale)[None])
+    def residual_rows(z_batch):
+        """Whitened residual vectors ``(B, M)`` of scaled parameter rows ``(B, n)``."""
+        full = pmap.expand(z_batch * scale)
         parts = []
         for lk in liks:
-            r = lk.noise_model.whiten(lk.residuals(full)[0])
-            parts.append(r.real.ravel())
-            parts.append(r.imag.ravel())
-        out = np.concatenate(parts)
-        if not np.all(np.isfinite(out)):
-            return np.full(out.shape, 1e10)
+            r = lk.noise_model.whiten(lk.safe_residuals(full))
+            parts.append(r.real.reshape(r.shape[0], -1))
+            parts.append(r.imag.reshape(r.shape[0], -1))
+        out = np.concatenate(parts, axis=1)
+        out[~np.all(np.isfinite(out), axis=1)] = 1e10
         return out
 
+    def residual_vector(z):
+        return residual_rows(z[None])[0]
+
+    def jacobian(z):
+        # forward differences as MINPACK's own, all n + 1 points in one batched call
+        h = _FD_STEP * np.maximum(np.abs(z), 1.0)
+        rows = residual_rows(np.vstack([z[None], z[None] + np.diag(h)]))
+        return ((rows[1:] - rows[0]) / h[:, None]).T
+
     prior_mean, prior_precision = _prior_terms(prior, pmap)
-    residual_vector = _penalised(residual_vector, scale, prior_mean, prior_precision)
+    residual_vector, jacobian = _penalised(residual_vector, jacobian, scale, prior_mean,
+                                           prior_precision)
     cost_prev = np.inf
     result = None
     iterations = 0
     for iterations in range(1, max_relaxations + 1):  # noqa: B007
-        result = optimize.least_squares(residual_vector, x / scale, method="lm",
+        result = optimize.least_squares(residual_vector, x / scale, jac=jacobian, method="lm",
                                         xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=4000)
         x = result.x * scale
         full = pmap.expand(x[None])
@@ -820,23 +830,33 @@ def _prior_terms(prior: Mapping[str, tuple[float, float]] | None, pmap: Paramete
     return mean, precision
 
 
-def _penalised(residual_vector, scale: np.ndarray, mean: np.ndarray, precision: np.ndarray):
-    """``residual_vector`` extended by the Gaussian prior's rows (unchanged without one).
+_FD_STEP = float(np.sqrt(np.finfo(float).eps))
+"""Relative forward-difference step of the fit's Jacobian (MINPACK's default)."""
+
+
+def _penalised(residual_vector, jacobian, scale: np.ndarray, mean: np.ndarray,
+               precision: np.ndarray):
+    """``residual_vector`` and its ``jacobian`` extended by the Gaussian prior's rows.
 
     The least-squares cost ``|f|^2 / 2`` is half the negative log-likelihood
     ``sum |r|^2 / S``, so the prior ``(x - m)^2 / 2 s^2`` enters as the rows
-    ``(x - m) / (s sqrt 2)``.
+    ``(x - m) / (s sqrt 2)`` (unchanged without a prior).
     """
     rows = np.flatnonzero(precision > 0)
     if rows.size == 0:
-        return residual_vector
+        return residual_vector, jacobian
     weight = np.sqrt(precision[rows] / 2.0)
+    prior_jac = np.zeros((rows.size, scale.size))
+    prior_jac[np.arange(rows.size), rows] = weight * scale[rows]
 
     def with_prior(z):
         return np.concatenate([residual_vector(z), weight * (z[rows] * scale[rows]
                                                              - mean[rows])])
 
-    return with_prior
+    def jac_with_prior(z):
+        return np.vstack([jacobian(z), prior_jac])
+
+    return with_prior, jac_with_prior
 
 
 CORRECTION_HALF_WIDTH = 2
