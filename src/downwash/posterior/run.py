@@ -186,7 +186,11 @@ def _default_moves(center: np.ndarray, cov: np.ndarray) -> list:
 
 
 def _start_point(post: LogPosterior, fit_result: FitResult) -> tuple[np.ndarray, np.ndarray]:
-    """Centre and covariance of the start ball: the ML estimate, and the sampled noise levels.
+    """Centre and covariance of the start ball (and of the independence move's guide).
+
+    The Gaussian approximation of likelihood times prior around the ML estimate
+    (:func:`_gaussian_centre`, :func:`_with_prior_precision`); with sampled noise
+    levels, the ML estimate and the levels' start values.
 
     Raises
     ------
@@ -207,7 +211,41 @@ def _start_point(post: LogPosterior, fit_result: FitResult) -> tuple[np.ndarray,
                             "the prior support: " + ", ".join(
                                 f"{n}={v:.4g}" for n, v in zip(prior.sampled_names, center,
                                                                strict=True)))
+    if prior.noise_treatment != "sampled":
+        moved = _gaussian_centre(center, np.asarray(fit_result.covariance, dtype=float), prior)
+        if np.isfinite(prior.log_prior(moved[None]))[0]:
+            center = moved
     return center, cov
+
+
+def _prior_moments(prior) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and precision of each free parameter's prior (precision 0 where not finite)."""
+    dists = [prior.distributions[n] for n in prior.free]
+    var = np.array([d.variance for d in dists], dtype=float)
+    mean = np.array([d.mean for d in dists], dtype=float)
+    ok = np.isfinite(var) & (var > 0) & np.isfinite(mean)
+    return np.where(ok, mean, 0.0), np.where(ok, 1.0 / np.where(ok, var, 1.0), 0.0)
+
+
+def _gaussian_centre(ml: np.ndarray, cov: np.ndarray, prior) -> np.ndarray:
+    """Mean of the Gaussian approximation of likelihood times prior (the start ball's centre).
+
+    ``(pinv(C) + P)^-1 (pinv(C) ml + P m)``, P and m the priors' precisions and
+    means: the ML estimate where the data decide (a shift of the order of
+    prior/data precision), and the prior's side of a ridge the data leave flat
+    (collinear derivatives: the ML point along it is arbitrary, and walkers
+    started there have to travel the whole ridge first). The same
+    approximation as the start ball's shape (:func:`_with_prior_precision`).
+    """
+    if cov.size == 0 or not np.all(np.isfinite(cov)) or cov.shape[0] != ml.size:
+        return ml
+    mean, precision = _prior_moments(prior)
+    if mean.size != ml.size or not np.any(precision > 0):
+        return ml
+    info_l = _information(cov)
+    info = info_l + np.diag(precision)
+    centre = np.linalg.pinv(info, hermitian=True) @ (info_l @ ml + precision * mean)
+    return centre if np.all(np.isfinite(centre)) else ml
 
 
 def _with_prior_precision(cov: np.ndarray, prior) -> np.ndarray:
@@ -222,12 +260,23 @@ def _with_prior_precision(cov: np.ndarray, prior) -> np.ndarray:
     """
     if cov.size == 0 or not np.all(np.isfinite(cov)):
         return cov
-    var = np.array([prior.distributions[n].variance for n in prior.free], dtype=float)
-    if var.size != cov.shape[0]:
+    _, precision = _prior_moments(prior)
+    if precision.size != cov.shape[0]:
         return cov
-    precision = np.where(np.isfinite(var) & (var > 0), 1.0 / np.where(var > 0, var, 1.0), 0.0)
-    info = np.linalg.pinv(0.5 * (cov + cov.T), hermitian=True) + np.diag(precision)
+    info = _information(cov) + np.diag(precision)
     return np.linalg.pinv(info, hermitian=True)
+
+
+def _information(cov: np.ndarray) -> np.ndarray:
+    """The information matrix of a covariance: ``1 / lambda`` on each positive eigenvalue.
+
+    Not ``pinv(cov)``: its cut-off is relative to the largest eigenvalue, and the
+    covariance of a singular Fisher matrix has enormous ones along the ridge, so
+    ``pinv`` would discard the information of the well-determined directions.
+    """
+    w, v = np.linalg.eigh(0.5 * (cov + cov.T))
+    inv = np.where(np.isfinite(w) & (w > 0), 1.0 / np.where(w > 0, w, 1.0), 0.0)
+    return (v * inv) @ v.T
 
 
 def _noise_start(joint: JointLikelihood, noise_psd: Sequence[np.ndarray]
