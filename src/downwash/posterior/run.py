@@ -189,17 +189,19 @@ def _start_point(post: LogPosterior, fit_result: FitResult) -> tuple[np.ndarray,
     """Centre and covariance of the start ball (and of the independence move's guide).
 
     The Gaussian approximation of likelihood times prior around the ML estimate
-    (:func:`_gaussian_centre`, :func:`_with_prior_precision`); with sampled noise
-    levels, the ML estimate and the levels' start values.
+    (:func:`_gaussian_approximation`); with sampled noise levels, the ML estimate
+    and the levels' start values.
 
     Raises
     ------
     SettingsError
-        If the centre lies outside the prior support.
+        If the ML estimate lies outside the prior support.
     """
     prior = post.prior
-    center = np.asarray(fit_result.estimates, dtype=float)
-    cov = _with_prior_precision(np.asarray(fit_result.covariance, dtype=float), prior)
+    ml = np.asarray(fit_result.estimates, dtype=float)
+    moved, cov = _gaussian_approximation(ml, np.asarray(fit_result.covariance, dtype=float),
+                                         prior)
+    center = ml
     if prior.noise_treatment == "sampled":
         sig, n_freq = _noise_start(post.likelihood, fit_result.noise_psd)
         center = np.concatenate([center, sig])
@@ -211,10 +213,8 @@ def _start_point(post: LogPosterior, fit_result: FitResult) -> tuple[np.ndarray,
                             "the prior support: " + ", ".join(
                                 f"{n}={v:.4g}" for n, v in zip(prior.sampled_names, center,
                                                                strict=True)))
-    if prior.noise_treatment != "sampled":
-        moved = _gaussian_centre(center, np.asarray(fit_result.covariance, dtype=float), prior)
-        if np.isfinite(prior.log_prior(moved[None]))[0]:
-            center = moved
+    if prior.noise_treatment != "sampled" and np.isfinite(prior.log_prior(moved[None]))[0]:
+        center = moved
     return center, cov
 
 
@@ -227,44 +227,30 @@ def _prior_moments(prior) -> tuple[np.ndarray, np.ndarray]:
     return np.where(ok, mean, 0.0), np.where(ok, 1.0 / np.where(ok, var, 1.0), 0.0)
 
 
-def _gaussian_centre(ml: np.ndarray, cov: np.ndarray, prior) -> np.ndarray:
-    """Mean of the Gaussian approximation of likelihood times prior (the start ball's centre).
+def _gaussian_approximation(ml: np.ndarray, cov: np.ndarray, prior
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and covariance of the Gaussian approximation of likelihood times prior.
 
-    ``(pinv(C) + P)^-1 (pinv(C) ml + P m)``, P and m the priors' precisions and
-    means: the ML estimate where the data decide (a shift of the order of
-    prior/data precision), and the prior's side of a ridge the data leave flat
-    (collinear derivatives: the ML point along it is arbitrary, and walkers
-    started there have to travel the whole ridge first). The same
-    approximation as the start ball's shape (:func:`_with_prior_precision`).
+    With I the information of the ML covariance (:func:`_information`), P and m
+    the priors' precisions and means: covariance ``(I + P)^-1``, mean ``(I + P)^-1
+    (I ml + P m)``. A singular Fisher matrix (collinear derivatives, e.g. Cm_q
+    with Cm_alpha_dot) gives huge variances along the collinear direction; a
+    start ball that wide puts most walkers where the model is unstable, and the
+    ML point along that ridge is arbitrary (walkers started there would have to
+    travel the whole ridge first). The prior bounds the direction and places
+    the centre on it; where the data decide, the mean is the ML estimate up to a
+    shift of the order of prior/data precision. A covariance that is empty or
+    not finite is returned as it is, with the ML estimate.
     """
-    if cov.size == 0 or not np.all(np.isfinite(cov)) or cov.shape[0] != ml.size:
-        return ml
     mean, precision = _prior_moments(prior)
-    if mean.size != ml.size or not np.any(precision > 0):
-        return ml
-    info_l = _information(cov)
-    info = info_l + np.diag(precision)
-    centre = np.linalg.pinv(info, hermitian=True) @ (info_l @ ml + precision * mean)
-    return centre if np.all(np.isfinite(centre)) else ml
-
-
-def _with_prior_precision(cov: np.ndarray, prior) -> np.ndarray:
-    """The ML covariance combined with the priors' precisions (the start ball's shape).
-
-    A singular Fisher matrix (collinear derivatives, e.g. Cm_q with Cm_alpha_dot)
-    gives a covariance with huge variances along the collinear direction; a
-    start ball that wide puts most walkers where the model is unstable. The
-    prior bounds that direction: the ball takes the Gaussian approximation of
-    likelihood times prior, ``(pinv(C) + diag(1/var_prior))^-1``, the prior's
-    variance being that of each free parameter's distribution.
-    """
-    if cov.size == 0 or not np.all(np.isfinite(cov)):
-        return cov
-    _, precision = _prior_moments(prior)
-    if precision.size != cov.shape[0]:
-        return cov
-    info = _information(cov) + np.diag(precision)
-    return np.linalg.pinv(info, hermitian=True)
+    if cov.size == 0 or not np.all(np.isfinite(cov)) or precision.size != cov.shape[0]:
+        return ml, cov
+    info = _information(cov)
+    post_cov = np.linalg.pinv(info + np.diag(precision), hermitian=True)
+    if ml.size != cov.shape[0] or not np.any(precision > 0):
+        return ml, post_cov
+    centre = post_cov @ (info @ ml + precision * mean)
+    return (centre if np.all(np.isfinite(centre)) else ml), post_cov
 
 
 def _information(cov: np.ndarray) -> np.ndarray:
