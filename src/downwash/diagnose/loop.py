@@ -388,7 +388,7 @@ def _refit_best(state: State, usable: Sequence[dict], setup: _Setup, step: int,
 
 def _end_states(state: State) -> int:
     """Profiled end states of the state's fit (two per maneuver, four with speed-attitude)."""
-    return sum(getattr(lk.prepared, "n_end_states", 2) for lk in state.fit.likelihoods
+    return sum(lk.prepared.n_end_states for lk in state.fit.likelihoods
                if lk.spectrum.end_terms)
 
 

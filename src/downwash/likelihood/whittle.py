@@ -267,7 +267,7 @@ class SpectrumLikelihood(Likelihood):
         """
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
         end = self.spectrum.end_terms
-        if end and getattr(self.prepared, "n_end_states", 2) != 2:
+        if end and self.prepared.n_end_states != 2:
             # more end states than the hot path's two (speed-attitude): the plain path
             return self.squared_residuals(theta).sum(axis=-1)
         work = self._residual_work(theta.shape[0])
@@ -350,7 +350,7 @@ class SpectrumLikelihood(Likelihood):
         end = self.spectrum.end_terms
         nb = theta.shape[0]
         if (not self._noise.hot or nb == 0 or (end and (
-                getattr(self.prepared, "n_end_states", 2) != 2
+                self.prepared.n_end_states != 2
                 or not np.isfinite(self.spectrum.duration)))):
             return self.squared_residuals(theta)
         chunk = int(chunk or max(16, 32768 // max(1, self.n_freq * self.n_outputs)))

@@ -30,6 +30,9 @@ class PreparedModel:
     downwash, delay phasors, ``j omega``) are computed once here.
     """
 
+    #: end states the likelihood profiles (alpha(T), q(T); more for the four-state model)
+    n_end_states = 2
+
     def __init__(self, model: ShortPeriodModel, omega: np.ndarray) -> None:
         self._prepare_grid(model, omega)
         # response_columns: state rows (alpha, q[, az]) and the outputs' rows among them;
