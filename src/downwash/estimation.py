@@ -490,8 +490,7 @@ def fit(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodModel, *,
         options = {"fixed": fixed, "ties": ties, "noise_psd": noise_psd,
                    "max_relaxations": max_relaxations, "rtol": rtol,
                    "noise_floor": noise_floor, "prior": prior, "noise_model": noise_model}
-        return best_fit(_fits_from(spectra, model, _starts(spectra, model, fixed), options),
-                        prior)
+        return best_fit(_fits_from(spectra, model, _starts(spectra, model), options), prior)
     spec = NoiseSpec.of(noise_model).known()
     pmap = ParameterMap(model.parameter_names, dict(fixed or {}), dict(ties or {}))
     if not pmap.free:
@@ -740,30 +739,29 @@ def _fit_auto(spectra: list[Spectrum], model: ShortPeriodModel, **options) -> Fi
     if name == "white":
         white.noise_model_reason = reason
         return white
-    given = options.get("start")
     options = {**options, "noise_psd": None}
+    given = options.pop("start", None)
     starts = [{n: v for n, v in white.values.items() if n in white.free}]
     if given is None:
-        starts += _starts(spectra, model, options.get("fixed"))
+        starts += _starts(spectra, model)
     result = best_fit(_fits_from(spectra, model, starts, {**options, "noise_model": name}),
                       options.get("prior"))
     result.noise_model_reason = reason
     return result
 
 
-def _starts(spectra: list[Spectrum], model: ShortPeriodModel,
-            fixed: Mapping[str, float] | None) -> list[dict[str, float]]:
-    """The starts of a fit given none: the equation-error estimate, the nominal values."""
-    fixed = dict(fixed or {})
-    eq = {k: v for k, v in equation_error_start(spectra, model).items() if k not in fixed}
-    return [eq, {}]
+def _starts(spectra: list[Spectrum], model: ShortPeriodModel) -> list[dict[str, float]]:
+    """The starts of a fit given none: the equation-error estimate, the nominal values.
+
+    (:func:`fit` sets fixed parameters over any start value.)
+    """
+    return [equation_error_start(spectra, model), {}]
 
 
 def _fits_from(spectra: list[Spectrum], model: ShortPeriodModel,
                starts: Sequence[Mapping[str, float]], options: Mapping) -> list[FitResult]:
     """A fit from each start; a start after the first that fails numerically is skipped."""
     results = []
-    options = {k: v for k, v in options.items() if k != "start"}
     for i, begin in enumerate(starts):
         try:
             results.append(fit(spectra, model, start=begin, **options))
