@@ -449,3 +449,34 @@ def test_auto_noise_model_reaches_every_run(tmp_path, seed_priors):
     assert "Noise model: auto (used: bands" in report
     with pytest.raises(SettingsError, match="noise model"):
         SamplerSettings(noise_model="pink")
+
+
+def test_band_noise_prior_runs_as_sample_does(tmp_path, seed_priors):
+    """A prior whose ``[noise]`` says bands: the study's run is exactly ``sample``'s run.
+
+    The walkers start from the ML fit under the prior's noise model, and the end
+    terms are profiled with its per-band levels. (The study used to make its own
+    white fit, so a band prior got white end-term weights and another posterior.)
+    """
+    import dataclasses
+
+    from downwash.posterior import sample_posterior
+    from downwash.records import read_any
+    from downwash.spectra import record_spectrum
+
+    path = tmp_path / "gusty.csv"
+    assert main(["simulate", "--aircraft", "seed", "--model", MODEL, "--input", "3211",
+                 "--turbulence", "light", "--seed", "5", "--out", str(path)]) == 0
+    rec = read_any(path)
+    spec = record_spectrum(rec, (0.4, 10.0))
+    model = build_model(MODEL, rec.aircraft, rec.flight, outputs=spec.output_names)
+    prior = dataclasses.replace(seed_priors[WEAK], noise_model="bands")
+    settings = SamplerSettings(max_steps=400, check_every=200, seed=3)
+    study = run_job(PosteriorJob(label="bands", spectra=(spec,), model=model, prior=prior,
+                                 settings=settings)).tree
+    direct = sample_posterior(spec, model, prior, max_steps=400, check_every=200, seed=3,
+                              progress=False).tree
+    assert study.attrs["noise_model"] == direct.attrs["noise_model"] == "bands"
+    for name in ("Cm_alpha", "Cm_q", "CL_alpha"):
+        np.testing.assert_array_equal(study["posterior"][name].values,
+                                      direct["posterior"][name].values)

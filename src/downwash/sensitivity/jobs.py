@@ -20,7 +20,6 @@ from typing import Any
 
 from downwash._version import __version__
 from downwash.errors import RecordError, SettingsError
-from downwash.estimation import fit
 from downwash.likelihood import NOISE_MODELS
 from downwash.models import ShortPeriodModel
 from downwash.posterior.run import sample_posterior
@@ -140,9 +139,9 @@ def worker_name() -> str:
 def run_job(job: PosteriorJob) -> JobOutput:
     """Run one posterior (the function submitted to executors).
 
-    The maximum-likelihood fit that starts the walkers is made here
-    (:func:`downwash.posterior.logpost.initial_ball` makes a singular Cramér-Rao
-    covariance usable as the shape of the start ball).
+    The maximum-likelihood fit that starts the walkers is
+    :func:`downwash.posterior.sample_posterior`'s, under the noise model the
+    run uses (the prior's, or the study's ``noise_model``).
 
     Parameters
     ----------
@@ -156,13 +155,12 @@ def run_job(job: PosteriorJob) -> JobOutput:
     start = time.perf_counter()
     s = job.settings
     spectra = list(job.spectra)
-    ml = None
-    if s.noise_model is None:
-        ml = fit(spectra, job.model, fixed=job.prior.fixed, ties=job.prior.ties)
+    # the ML fit that starts the walkers is sample_posterior's own, under the noise model
+    # the run uses (a white fit here gave band-noise priors white end-term weights)
     result = sample_posterior(spectra, job.model, job.prior, n_walkers=s.n_walkers,
                               max_steps=s.max_steps, seed=s.seed, check_every=s.check_every,
                               tau_factor=s.tau_factor, progress=False, truth=job.truth,
-                              command=job.command, fit_result=ml, noise_model=s.noise_model)
+                              command=job.command, noise_model=s.noise_model)
     tree = result.tree
     schema.mark_sensitivity_run(tree, path="sampled")
     return JobOutput(label=job.label, tree=tree, wall_time_s=time.perf_counter() - start,
