@@ -216,7 +216,10 @@ def _run_entry(result: DiagnoseResult) -> dict:
             "band_rad_s": list(d["conditioning"]["band"]["band_rad_s"]),
             "outputs": list(d["conditioning"]["outputs"]),
             "stop_reason": final["stop_reason"],
-            "residual_white": final["residual_white"], "whiteness_p": final["whiteness_p"]}
+            "residual_white": final["residual_white"], "whiteness_p": final["whiteness_p"],
+            "segment_scale": {n: v for n, v in
+                              (final.get("segment_check") or {}).get("scale", {}).items()
+                              if n in est}}
 
 
 def _shared_parameters(each: Sequence[Mapping]) -> list[str]:
@@ -247,7 +250,9 @@ def _document(each: list[dict], settings: dict) -> dict:
             "scatter": ("chi2 = sum (x_i - xbar)^2 / s_i^2 about the inverse-variance "
                         "weighted mean, n - 1 dof, upper-tail p-value"),
             "agreement": f"every base derivative's |d_ij| <= {AGREEMENT_SE:g}",
-            "standard_errors": "those of each run's final.estimates"},
+            "standard_errors": ("those of each run's final.estimates (scaled by the run's "
+                                "repeat check inside the maneuver where its halves "
+                                "disagree: segment_scale)")},
     }
 
 
@@ -356,9 +361,12 @@ def consistency_markdown(result: ConsistencyResult,
     for i, e in enumerate(each):
         link = f" ([report]({folders[i]}/report.md))" if i < len(folders) and folders[i] else ""
         lo, hi = e["band_rad_s"]
+        scaled = {k: v for k, v in e.get("segment_scale", {}).items() if v > 1.0}
+        halves = ("; halves disagree, errors scaled: "
+                  + ", ".join(f"{k} x{v:.2f}" for k, v in scaled.items())) if scaled else ""
         lines.append(f"{i + 1}. {e['record']}: final {e['final_model']} (effects: "
                      f"{', '.join(e['effects']) or 'none'}), band {lo:.3g}..{hi:.3g} rad/s, "
-                     f"{e['stop_reason']}{link}")
+                     f"{e['stop_reason']}{halves}{link}")
     lines += ["", "## Base derivatives", ""] + _table_lines(d["consistency"], n)
     if n > 2:
         lines += ["", "Pairwise differences [combined se]:", ""]

@@ -30,6 +30,7 @@ from downwash.diagnose.measures import state_histories, validation
 from downwash.diagnose.refit import refit_drift, refit_effect
 from downwash.diagnose.residuals import residual_analysis
 from downwash.diagnose.score import score_test
+from downwash.diagnose.segments import segment_check as check_segments
 from downwash.diagnose.state import (
     BIAS,
     OUTPUT_ORDER,
@@ -111,6 +112,7 @@ class _Setup:
     note: Callable[[str], None]
     marginalise: bool = True
     noise_model: str = "auto"
+    segment_check: bool = True
 
     @property
     def band(self) -> tuple[float, float]:
@@ -132,7 +134,8 @@ def diagnose(records, model: str | ShortPeriodModel = "quasi-steady", *, aircraf
              validate=None, candidates: Sequence[str] | None = None, max_steps: int = 4,
              n_refit: int = 3, alpha: float = 0.001,
              progress: Callable[[str], None] | None = None,
-             marginalise: bool = True, noise_model: str = "auto") -> DiagnoseResult:
+             marginalise: bool = True, noise_model: str = "auto",
+             segment_check: bool = True) -> DiagnoseResult:
     """Fit, analyse the residual, find the missing effect, add it, repeat.
 
     See :mod:`downwash.diagnose` for every test and threshold.
@@ -173,6 +176,12 @@ def diagnose(records, model: str | ShortPeriodModel = "quasi-steady", *, aircraf
         priors (:mod:`downwash.diagnose.marginal`; the JSON's ``marginalised``
         says which). False: ``final.estimates`` are those of the chosen model
         alone, conditional on every effect not added being zero.
+    noise_model : str
+        Noise model of the final answer (``"auto"``: chosen from its residual).
+    segment_check : bool
+        Make the repeat check inside the maneuvers and scale the final
+        standard errors by its factors (:mod:`downwash.diagnose.segments`;
+        the JSON's ``final.segment_check``).
 
     Returns
     -------
@@ -188,6 +197,7 @@ def diagnose(records, model: str | ShortPeriodModel = "quasi-steady", *, aircraf
                    max_steps=max_steps, n_refit=n_refit, alpha=alpha, progress=progress)
     setup.marginalise = marginalise
     setup.noise_model = noise_model
+    setup.segment_check = segment_check
     baseline = state = _fit_baseline(setup)
     ref_psd = [p.copy() for p in state.fit.noise_psd]
     analysis = residual_analysis(state, setup.records)
@@ -445,7 +455,9 @@ def _result(setup: _Setup, baseline: State, baseline_doc: dict, state: State, an
     setup.note(f"final: {state.model.name}" + (" + bias" if state.drift else "")
                + f" ({stop})")
     marginal = _marginal(setup, state, final_doc) if setup.marginalise else None
-    _honest_noise(setup, state, marginal, final_doc)
+    honest, prior = _honest_noise(setup, state, marginal, final_doc)
+    if setup.segment_check:
+        _segment_check(setup, state, marginal, honest, prior, final_doc)
     added = set(state.effects)
     data = {"baseline": baseline_doc, "steps": steps,
             "rejected": [v for c, v in verdicts.items() if c not in added],
@@ -489,7 +501,7 @@ def _marginal(setup: _Setup, state: State, final_doc: dict) -> Marginal:
 
 
 def _honest_noise(setup: _Setup, state: State, marginal: Marginal | None,
-                  final_doc: dict) -> None:
+                  final_doc: dict) -> tuple[FitResult, dict | None]:
     """The final answer under the honest noise model; ``final_doc`` records which.
 
     The loop decides with white noise in each output (its tests are
@@ -499,6 +511,7 @@ def _honest_noise(setup: _Setup, state: State, marginal: Marginal | None,
     with the nuisance effects and their priors of the marginal answer; where
     a coloured model is chosen its estimates and standard errors replace the
     white ones of the model's parameters (the drifts keep theirs).
+    Returns that fit and its priors.
     """
     ext = marginal.state if marginal is not None else state
     prior = {p: v for n in (marginal.nuisance if marginal is not None else ())
@@ -511,13 +524,43 @@ def _honest_noise(setup: _Setup, state: State, marginal: Marginal | None,
     final_doc["noise_model_reason"] = honest.noise_model_reason
     setup.note(f"final: noise model {honest.noise_model} ({honest.noise_model_reason})")
     if honest.noise_model == "white":
-        return
+        return honest, prior or None
     table = honest.estimate_table()
     corrected = honest.estimate_table(corrected=True)
     for name in state.model.parameter_names:
         if name in table and name in final_doc["estimates"]:
             final_doc["estimates"][name] = [float(v) for v in table[name]]
             final_doc["standard_errors_corrected"][name] = float(corrected[name][1])
+    final_doc["derivatives"] = derivative_forms(
+        state.model, {k: tuple(v) for k, v in final_doc["estimates"].items()
+                      if k in state.model.parameter_names})
+    return honest, prior or None
+
+
+def _segment_check(setup: _Setup, state: State, marginal: Marginal | None, honest: FitResult,
+                   prior: dict | None, final_doc: dict) -> None:
+    """The repeat check inside the maneuvers (:mod:`~downwash.diagnose.segments`).
+
+    Its scale factors multiply the final standard errors of the model's
+    parameters (both columns); ``final_doc["segment_check"]`` records the check.
+    """
+    ext = marginal.state if marginal is not None else state
+    check = check_segments(honest, ext.records, setup.band, prior)
+    final_doc["segment_check"] = check.to_json()
+    if not check.checked:
+        setup.note(f"final: repeat check inside the maneuver not made ({check.reason})")
+        return
+    scaled = {n: s for n, s in check.scale.items()
+              if s > 1.0 and n in state.model.parameter_names and n in final_doc["estimates"]}
+    for name, s in scaled.items():
+        final_doc["estimates"][name][1] = float(final_doc["estimates"][name][1] * s)
+        if name in final_doc["standard_errors_corrected"]:
+            final_doc["standard_errors_corrected"][name] = float(
+                final_doc["standard_errors_corrected"][name] * s)
+    setup.note("final: halves of the maneuver " + (
+        "disagree: standard errors scaled, " + ", ".join(f"{n} x{s:.2f}"
+                                                         for n, s in scaled.items())
+        if scaled else "agree within their errors"))
     final_doc["derivatives"] = derivative_forms(
         state.model, {k: tuple(v) for k, v in final_doc["estimates"].items()
                       if k in state.model.parameter_names})
