@@ -125,6 +125,20 @@ def test_diagnose_scales_its_final_errors_and_says_so():
         scaled["estimates"]["Cm_alpha"][1])
 
 
+def test_posterior_final_answer_is_scaled_too():
+    """With ``--posterior`` the final answer is the posterior; its sd is scaled the same way."""
+    from downwash.diagnose import posterior_comparison
+
+    res = diagnose([_spliced()], "quasi-steady", max_steps=0)
+    scale = res.data["final"]["segment_check"]["scale"]
+    out = posterior_comparison(res, seed=2, max_steps=2000)
+    assert scale["Cm_alpha"] > 1.5
+    for name, (mean, sd) in out["final_estimates"].items():
+        assert mean == out["means"]["final"][name]
+        assert sd == pytest.approx(out["sds"]["final"][name] * scale.get(name, 1.0), rel=1e-12)
+    assert res.data["final"]["estimates"]["Cm_alpha"] == out["final_estimates"]["Cm_alpha"]
+
+
 def test_input_only_at_the_start_is_not_checked():
     rec = simulate(MODEL, TRUTH, input="3211", duration=20.0, seed=3, noise="realistic")
     final = diagnose([rec], "quasi-steady", max_steps=0).data["final"]

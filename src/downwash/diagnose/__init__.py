@@ -91,7 +91,13 @@ The final answer
     posterior mode and Laplace standard errors of that model
     (:mod:`~downwash.diagnose.marginal`, which says why this and not BIC
     model averaging); the JSON's ``marginalised`` entry says which effects,
-    with which priors, and keeps the conditional estimates.
+    with which priors, and keeps the conditional estimates. They are
+    refitted under the honest noise model (``noise_model``, default chosen
+    from the residual), and the repeat check inside the maneuver
+    (:mod:`~downwash.diagnose.segments`) compares the maneuver's two halves:
+    where they differ by more than their errors (chi-square ``Q`` on one
+    degree of freedom), the final standard error is multiplied by
+    ``max(1, sqrt(Q))``; ``final.segment_check`` holds the halves.
 
 Diagnose never reads a record's ``notes``: a simulated record's notes hold
 the truth, and the analysis must not see it.
@@ -109,7 +115,8 @@ Layout
     (report folder, Markdown, figures), :mod:`~downwash.diagnose.prior`
     (default prior, PSIS-LOO check), :mod:`~downwash.diagnose.consistency`
     (:func:`diagnose_each`: each maneuver closed on its own, the scatter of
-    the final estimates against their standard errors).
+    the final estimates against their standard errors),
+    :mod:`~downwash.diagnose.segments` (the repeat check inside a maneuver).
 """
 
 from downwash.diagnose.consistency import (

@@ -127,7 +127,9 @@ def posterior_comparison(result: DiagnoseResult, *, seed: int = 0, max_steps: in
     under their Normal priors, except the drifts, which the sampler cannot
     represent; the posterior means and standard deviations of the final
     model's parameters then become ``result.data["final"]["estimates"]``
-    (the final answer is the posterior), also returned as ``final_estimates``.
+    (the final answer is the posterior; each sd times the scale factor of the
+    repeat check inside the maneuver, ``final.segment_check``), also returned
+    as ``final_estimates``.
 
     Returns
     -------
@@ -156,11 +158,13 @@ def posterior_comparison(result: DiagnoseResult, *, seed: int = 0, max_steps: in
         sds[label] = {n: p["sd"] for n, p in summary.items()}
     table = loo_compare(trees)
     prefers = max(table, key=lambda k: table[k]["elpd_loo"])
-    final = {n: [float(means["final"][n]), float(sds["final"][n])]
+    # the repeat check inside the maneuver scales the posterior sd as it scaled the Laplace se
+    scale = (result.data["final"].get("segment_check") or {}).get("scale", {})
+    final = {n: [float(means["final"][n]), float(sds["final"][n]) * scale.get(n, 1.0)]
              for n in result.data["final"]["estimates"] if n in means["final"]}
     result.data["final"]["estimates"].update(final)
     return {"loo": table, "prefers": prefers, "converged": converged, "means": means,
-            "final_estimates": final, "final_model": final_model.name,
+            "sds": sds, "final_estimates": final, "final_model": final_model.name,
             "marginalised": sorted(nuisance)}
 
 

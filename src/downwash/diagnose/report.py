@@ -111,6 +111,7 @@ def _final_lines(f: Mapping) -> list[str]:
              f"{'white' if f['residual_white'] else 'not white'} (p = {f['whiteness_p']:.3g}).",
              "", _fmt_err(f["error"])]
     lines += _estimate_lines(f)
+    lines += _segment_lines(f)
     forms = f["derivatives"]
     if forms["dimensional"] and forms["nondimensional"]:
         lines += ["", "Both forms of the derivatives:", "",
@@ -121,6 +122,29 @@ def _final_lines(f: Mapping) -> list[str]:
             if dn in forms["dimensional"]:
                 dv, ds = forms["dimensional"][dn]
                 lines.append(f"| {nd} | {v:.5g} | {s:.3g} | {dn} | {dv:.5g} | {ds:.3g} |")
+    return lines
+
+
+def _segment_lines(f: Mapping) -> list[str]:
+    """The repeat check inside the maneuver: the halves, their chi-square, the scale."""
+    check = f.get("segment_check")
+    if not check:
+        return []
+    lines = ["", "### Repeat check inside the maneuver", ""]
+    if not check["checked"]:
+        return lines + [f"Not made: {check['reason']}. The standard errors above are the "
+                        "fit's alone."]
+    splits = ", ".join(f"{t:.3g} s" for t in check["split_times_s"])
+    lines += [f"Each maneuver split in two halves ({check['split']}; at {splits}), each "
+              f"estimated by {check['estimate']}. Where the halves differ by more than their "
+              f"errors the final standard error above is the fit's x max(1, sqrt(chi2)).", "",
+              "| parameter | first half | second half | chi2 (1 dof) | scale |",
+              "|---|---|---|---|---|"]
+    for name in f["estimates"]:
+        if name in check["halves"]:
+            (a, sa), (b, sb) = check["halves"][name]
+            lines.append(f"| {name} | {a:.5g} +/- {sa:.2g} | {b:.5g} +/- {sb:.2g} | "
+                         f"{check['chi2'][name]:.3g} | {check['scale'][name]:.2f} |")
     return lines
 
 
