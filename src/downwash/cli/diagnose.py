@@ -45,14 +45,14 @@ def _parse_outputs(text: str | None) -> list[str] | None:
     return items
 
 
-def _print_segments(check) -> None:
+def _print_segments(check, estimates) -> None:
     """One line: the repeat check inside the maneuver and the errors it scaled."""
     if not check:
         return
     if not check["checked"]:
         print(f"  repeat check inside the maneuver not made: {check['reason']}")
         return
-    scaled = {n: s for n, s in check["scale"].items() if s > 1.0}
+    scaled = {n: s for n, s in check["scale"].items() if s > 1.0 and n in estimates}
     at = ", ".join(f"{t:.3g} s" for t in check["split_times_s"])
     print(f"  repeat check inside the maneuver (halves split at {at}): " + (
         "halves disagree, standard errors scaled: " + ", ".join(
@@ -96,7 +96,7 @@ def _print_text(data: dict) -> None:
           + (f" (whiteness p = {f['whiteness_p']:.3g})" if white in reason
              else f"; {white} (p = {f['whiteness_p']:.3g})"))
     _print_err("error", f["error"])
-    _print_segments(f.get("segment_check"))
+    _print_segments(f.get("segment_check"), f["estimates"])
     if not f["residual_white"]:
         print("  the residual is coloured: standard errors corrected for it: " + ", ".join(
             f"{n} {f['estimates'][n][1]:.2g} -> {s:.2g}"

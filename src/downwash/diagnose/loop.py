@@ -541,8 +541,9 @@ def _segment_check(setup: _Setup, state: State, marginal: Marginal | None, hones
                    prior: dict | None, final_doc: dict) -> None:
     """The repeat check inside the maneuvers (:mod:`~downwash.diagnose.segments`).
 
-    Its scale factors multiply the final standard errors of the model's
-    parameters (both columns); ``final_doc["segment_check"]`` records the check.
+    Its scale factors multiply the final standard errors (both columns) of
+    every parameter ``final_doc["estimates"]`` holds (drifts excepted: they are
+    not in the halves' model); ``final_doc["segment_check"]`` records the check.
     """
     ext = marginal.state if marginal is not None else state
     check = check_segments(honest, ext.records, setup.band, prior)
@@ -550,8 +551,7 @@ def _segment_check(setup: _Setup, state: State, marginal: Marginal | None, hones
     if not check.checked:
         setup.note(f"final: repeat check inside the maneuver not made ({check.reason})")
         return
-    scaled = {n: s for n, s in check.scale.items()
-              if s > 1.0 and n in state.model.parameter_names and n in final_doc["estimates"]}
+    scaled = {n: s for n, s in check.scale.items() if s > 1.0 and n in final_doc["estimates"]}
     for name, s in scaled.items():
         final_doc["estimates"][name][1] = float(final_doc["estimates"][name][1] * s)
         if name in final_doc["standard_errors_corrected"]:
