@@ -122,11 +122,19 @@ def test_diagnose_json_says_what_was_marginalised():
     prior = effects["time-delay"]["prior"]["time_delay"]
     assert prior["distribution"] == "Normal" and prior["mu"] == 0.0 and prior["sigma"] > 0
     assert set(final["estimates"]) == set(marg["conditional_estimates"])
-    for name, (_, se) in final["estimates"].items():
+    # the Laplace standard errors (kept beside the final answer's noise-robust ones) are
+    # never below those conditional on the nuisance effects being zero (Schur complement)
+    assert set(final["standard_errors_fisher"]) == set(final["estimates"])
+    for name, se in final["standard_errors_fisher"].items():
         assert se >= marg["conditional_estimates"][name][1] * (1 - 1e-6), name
+    for name, (_, se) in final["estimates"].items():  # the answer is the sandwich's
+        assert se == pytest.approx(final["standard_errors_corrected"][name], rel=1e-12)
     off = diagnose([_record()], "quasi-steady", max_steps=0, marginalise=False).to_json()
     assert "marginalised" not in off
-    assert off["final"]["estimates"] == marg["conditional_estimates"]
+    cond = marg["conditional_estimates"]
+    assert {n: v for n, (v, _) in off["final"]["estimates"].items()} == {
+        n: v for n, (v, _) in cond.items()}
+    assert off["final"]["standard_errors_fisher"] == {n: se for n, (_, se) in cond.items()}
 
 
 N_RECORDS = 40

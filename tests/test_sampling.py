@@ -121,11 +121,13 @@ def test_posterior_recovers_truth_and_shows_the_ridge(seed_case, seed_aircraft):
     rep = predictive_response(res.tree, model, free, n_draws=400, seed=0)
     inside = sum(c * spec.n_freq for c in rep["coverage"].values())
     assert 73 <= round(inside) <= 87, rep["coverage"]
-    # white noise: the coloured-residual correction recorded beside the bound is near it
+    # white noise: the noise-robust sandwich recorded beside the bound is near it (the
+    # ratio of the two scatters with sd 0.11-0.20 over 40 white-noise 3211 records of
+    # the seed aircraft, mean 0.99-1.05: 0.6 is 3 sd; a factor 2 wrong fails it)
     from downwash.results import summarize
 
     for name, p in summarize(res.tree)["parameters"].items():
-        assert p["crb_corrected"] == pytest.approx(p["crb"], rel=0.25), name
+        assert p["crb_corrected"] == pytest.approx(p["crb"], rel=0.6), name
 
     fixed = load_prior(PRIORS / "seed-fixed-product.toml", model.parameter_names, aircraft=ac)
     res2 = sample_posterior(spec, model, fixed, seed=11)

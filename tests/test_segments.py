@@ -117,10 +117,11 @@ def test_diagnose_scales_its_final_errors_and_says_so():
         assert se == pytest.approx(plain["estimates"][name][1] * check["scale"][name],
                                    rel=1e-9)
     value, se = scaled["estimates"]["Cm_alpha"]
-    assert check["scale"]["Cm_alpha"] > 1.5  # measured 2.12 (plain se 0.028, scaled 0.059)
-    for truth in (TRUTH["Cm_alpha"], 1.2 * TRUTH["Cm_alpha"]):  # both aircraft within 3 se
-        assert abs(value - truth) < 3 * se
-        assert abs(value - truth) > 1.5 * plain["estimates"]["Cm_alpha"][1]
+    assert check["scale"]["Cm_alpha"] > 1.5  # measured 2.12
+    truths = (TRUTH["Cm_alpha"], 1.2 * TRUTH["Cm_alpha"])
+    # scaled, the answer holds both aircraft within 3 se; without the check it rules one out
+    assert all(abs(value - t) < 3 * se for t in truths)
+    assert max(abs(value - t) for t in truths) > 3 * plain["estimates"]["Cm_alpha"][1]
     assert scaled["derivatives"]["nondimensional"]["Cm_alpha"][1] == pytest.approx(
         scaled["estimates"]["Cm_alpha"][1])
 
@@ -130,12 +131,17 @@ def test_posterior_final_answer_is_scaled_too():
     from downwash.diagnose import posterior_comparison
 
     res = diagnose([_spliced()], "quasi-steady", max_steps=0)
-    scale = res.data["final"]["segment_check"]["scale"]
+    final = res.data["final"]
+    scale = final["segment_check"]["scale"]
+    robust = {n: final["estimates"][n][1] for n in BASE}
     out = posterior_comparison(res, seed=2, max_steps=2000)
     assert scale["Cm_alpha"] > 1.5
-    for name, (mean, sd) in out["final_estimates"].items():
+    for name in BASE:
+        mean, sd = out["final_estimates"][name]
         assert mean == out["means"]["final"][name]
-        assert sd == pytest.approx(out["sds"]["final"][name] * scale.get(name, 1.0), rel=1e-12)
+        # widened as the final answer widened its Laplace se: sandwich and halves
+        ratio = robust[name] / final["standard_errors_fisher"][name]
+        assert sd == pytest.approx(out["sds"]["final"][name] * ratio, rel=1e-12)
     assert res.data["final"]["estimates"]["Cm_alpha"] == out["final_estimates"]["Cm_alpha"]
 
 

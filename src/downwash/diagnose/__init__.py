@@ -88,12 +88,15 @@ The final answer
     level (``time-delay``, ``alpha-vane-offset``, ``bias``) and candidates of
     marginal evidence (score p-value below 0.05) stay in the final model with
     weakly informative Normal priors, and ``final.estimates`` holds the
-    posterior mode and Laplace standard errors of that model
-    (:mod:`~downwash.diagnose.marginal`, which says why this and not BIC
-    model averaging); the JSON's ``marginalised`` entry says which effects,
-    with which priors, and keeps the conditional estimates. They are
-    refitted under the honest noise model (``noise_model``, default chosen
-    from the residual), and the repeat check inside the maneuver
+    posterior mode of that model (:mod:`~downwash.diagnose.marginal`, which
+    says why this and not BIC model averaging); the JSON's ``marginalised``
+    entry says which effects, with which priors, and keeps the conditional
+    estimates. They are refitted under the honest noise model
+    (``noise_model``, default chosen from the residual); their standard
+    errors are the noise-robust sandwich's
+    (:func:`downwash.estimation.cluster_robust_meat`, prior precision in
+    bread and meat; the Laplace ones are kept in
+    ``final.standard_errors_fisher``), and the repeat check inside the maneuver
     (:mod:`~downwash.diagnose.segments`) compares the maneuver's two halves:
     where they differ by more than their errors (chi-square ``Q`` on one
     degree of freedom), the final standard error is multiplied by

@@ -456,6 +456,7 @@ def _result(setup: _Setup, baseline: State, baseline_doc: dict, state: State, an
                + f" ({stop})")
     marginal = _marginal(setup, state, final_doc) if setup.marginalise else None
     honest, prior = _honest_noise(setup, state, marginal, final_doc)
+    _robust_errors(state, final_doc)
     if setup.segment_check:
         _segment_check(setup, state, marginal, honest, prior, final_doc)
     added = set(state.effects)
@@ -535,6 +536,26 @@ def _honest_noise(setup: _Setup, state: State, marginal: Marginal | None,
         state.model, {k: tuple(v) for k, v in final_doc["estimates"].items()
                       if k in state.model.parameter_names})
     return honest, prior or None
+
+
+def _robust_errors(state: State, final_doc: dict) -> None:
+    """The final standard errors become the noise-robust sandwich's (the Laplace ones are kept).
+
+    ``standard_errors_corrected`` holds, for every final estimate, the sandwich
+    whose meat is :func:`downwash.estimation.cluster_robust_meat`: it holds
+    whatever the noise spectrum and cross-output correlation. The Fisher
+    (Laplace) standard errors move to ``final_doc["standard_errors_fisher"]``.
+    """
+    fisher = {}
+    for name, (_, se) in final_doc["estimates"].items():
+        robust = final_doc["standard_errors_corrected"].get(name)
+        if robust is not None and math.isfinite(robust) and robust > 0:
+            fisher[name] = float(se)
+            final_doc["estimates"][name][1] = float(robust)
+    final_doc["standard_errors_fisher"] = fisher
+    final_doc["derivatives"] = derivative_forms(
+        state.model, {k: tuple(v) for k, v in final_doc["estimates"].items()
+                      if k in state.model.parameter_names})
 
 
 def _segment_check(setup: _Setup, state: State, marginal: Marginal | None, honest: FitResult,

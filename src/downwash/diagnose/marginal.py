@@ -44,7 +44,8 @@ Estimate and standard errors
     zero (a Schur complement), equal them when the prior is strong (``s`` far
     below the standard error the data give), and equal those of the fit with
     the effect free (at the same noise densities) when the prior is flat.
-    The coloured-residual correction is the sandwich with the prior precision
+    The noise-robust standard errors are the sandwich
+    (:func:`downwash.estimation.cluster_robust_meat`) with the prior precision
     in bread and meat.
 
 Why this and not Bayesian model averaging over the last step's candidates:
@@ -67,7 +68,7 @@ from downwash.diagnose.candidates import exclusive_reason
 from downwash.diagnose.score import cannot_score, drift_columns, jacobian, score_test
 from downwash.diagnose.state import BIAS, State, drift_name, estimate_table, fit_model
 from downwash.errors import ModelError
-from downwash.estimation import fisher_information, information_matrix, score_vector
+from downwash.estimation import cluster_robust_meat, fisher_information, score_vector
 from downwash.models.effects import EFFECTS, prior_scale
 
 __all__ = ["ALWAYS_PRESENT", "MARGINAL_P", "Marginal", "Nuisance", "choose_nuisance",
@@ -79,8 +80,6 @@ ALWAYS_PRESENT = ("time-delay", "alpha-vane-offset", BIAS)
 MARGINAL_P = 0.05
 """Score-test p-value below which an effect not added counts as marginal evidence."""
 
-_LOCAL_HALF_WIDTH = 2
-"""Half-width of the local residual power of the sandwich (as :func:`downwash.estimation.fit`)."""
 
 
 @dataclass
@@ -235,15 +234,6 @@ def _map_state(state: State, nuisance: Sequence[Nuisance], fixed) -> State:
                  drift=dict(state.drift))
 
 
-def _local_mean(values: np.ndarray, half_width: int) -> np.ndarray:
-    n = values.shape[-1]
-    csum = np.concatenate([np.zeros(values.shape[:-1] + (1,)), np.cumsum(values, axis=-1)],
-                          axis=-1)
-    idx = np.arange(n)
-    lo, hi = np.clip(idx - half_width, 0, n), np.clip(idx + half_width + 1, 0, n)
-    return (csum[..., hi] - csum[..., lo]) / (hi - lo)
-
-
 def _joint(state: State, theta_prior: Mapping[str, tuple[float, float]],
            drift_prior: Mapping[str, tuple[float, float]] | None) -> tuple:
     """Free values and names, the Gauss-Newton step, covariance and sandwich of (theta, drifts).
@@ -269,9 +259,10 @@ def _joint(state: State, theta_prior: Mapping[str, tuple[float, float]],
     if drift_prior is None:  # the loop's drifts are converged: do not move them
         step = np.zeros_like(step)
     cov = np.linalg.inv(info)
-    meat = information_matrix(jacs, [(1.0 / np.asarray(p)[:, None]) ** 2
-                                     * _local_mean(np.abs(r) ** 2, _LOCAL_HALF_WIDTH)
-                                     for p, r in zip(f.noise_psd, residuals, strict=True)])
+    scale = [1.0 / np.sqrt(np.asarray(p))[:, None] for p in f.noise_psd]
+    meat = cluster_robust_meat([j * s for j, s in zip(jacs, scale, strict=True)],
+                               [r * s for r, s in zip(residuals, scale, strict=True)],
+                               precision)
     sandwich = cov @ (meat + np.diag(precision)) @ cov
     return names, x + step, cov, 0.5 * (sandwich + sandwich.T)
 

@@ -127,8 +127,9 @@ def posterior_comparison(result: DiagnoseResult, *, seed: int = 0, max_steps: in
     under their Normal priors, except the drifts, which the sampler cannot
     represent; the posterior means and standard deviations of the final
     model's parameters then become ``result.data["final"]["estimates"]``
-    (the final answer is the posterior; each sd times the scale factor of the
-    repeat check inside the maneuver, ``final.segment_check``), also returned
+    (the final answer is the posterior; each sd times the ratio of the final
+    answer's noise-robust standard error to its Laplace one, which includes
+    the scale factor of the repeat check inside the maneuver), also returned
     as ``final_estimates``.
 
     Returns
@@ -158,14 +159,30 @@ def posterior_comparison(result: DiagnoseResult, *, seed: int = 0, max_steps: in
         sds[label] = {n: p["sd"] for n, p in summary.items()}
     table = loo_compare(trees)
     prefers = max(table, key=lambda k: table[k]["elpd_loo"])
-    # the repeat check inside the maneuver scales the posterior sd as it scaled the Laplace se
-    scale = (result.data["final"].get("segment_check") or {}).get("scale", {})
-    final = {n: [float(means["final"][n]), float(sds["final"][n]) * scale.get(n, 1.0)]
+    final = {n: [float(means["final"][n]), float(sds["final"][n]) * _widening(result, n)]
              for n in result.data["final"]["estimates"] if n in means["final"]}
     result.data["final"]["estimates"].update(final)
     return {"loo": table, "prefers": prefers, "converged": converged, "means": means,
             "sds": sds, "final_estimates": final, "final_model": final_model.name,
             "marginalised": sorted(nuisance)}
+
+
+def _widening(result: DiagnoseResult, name: str) -> float:
+    """Factor on a posterior sd: noise-robust over Laplace standard error, times the halves'.
+
+    The posterior's likelihood assumes the noise model, as the Laplace
+    approximation does; the final answer's sandwich widens the Laplace
+    standard error by a ratio, and the repeat check inside the maneuver by
+    its scale factor: the posterior sd is widened by both.
+    """
+    final = result.data["final"]
+    scale = (final.get("segment_check") or {}).get("scale", {}).get(name, 1.0)
+    fisher = (final.get("standard_errors_fisher") or {}).get(name)
+    robust = final.get("standard_errors_corrected", {}).get(name)
+    if fisher and robust and fisher > 0:
+        # the final answer's corrected se already carries the halves' scale
+        return float(robust / fisher)
+    return float(scale)
 
 
 def _final_model(result: DiagnoseResult) -> tuple[ShortPeriodModel, dict]:
