@@ -311,7 +311,7 @@ def test_sample_warns_when_the_residual_is_coloured():
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        _warn_coloured(summary(1.1))
+        _warn_coloured(summary(1.5))  # within the scatter of a right noise model
     assert not caught
-    with pytest.warns(DownwashWarning, match=r"up to 1\.50 x the Cramér-Rao bounds \(Cm_q\)"):
-        _warn_coloured(summary(1.5))
+    with pytest.warns(DownwashWarning, match=r"up to 1\.80 x the Cramér-Rao bounds \(Cm_q\)"):
+        _warn_coloured(summary(1.8))

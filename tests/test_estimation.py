@@ -193,3 +193,33 @@ def test_fit_without_a_start_takes_the_best_of_two_starts(noise_model, worse):
     auto = fit(spec, model, noise_model="auto")
     if auto.noise_model == noise_model:
         assert auto.loglik >= best.loglik - 1e-6
+
+
+def test_noise_robust_errors_hold_where_the_noise_model_is_rough():
+    """Turbulence, the vane offset free, correlated band noise: the bounds are too narrow.
+
+    ATTAS-like 25 s multisine records with moderate Dryden turbulence (the vane
+    sees the gust), realistic sensor noise, fitted with ``bands-correlated``
+    noise and ``alpha-vane-offset`` free (truth 0). The gust's cross-output
+    structure turns with frequency, which one covariance per band describes
+    roughly: mean ((estimate - truth)/se)^2 over the six derivatives is well
+    above 1 with the Cramér-Rao bounds and near 1 with the cluster-robust
+    sandwich (these 24 records: 1.84 and 1.10; 40: 1.87 and 1.16, Cm_q alone 3.11 and 1.27).
+    """
+    from downwash.aircraft import builtin_aircraft
+    from downwash.likelihood import NoiseSpec
+
+    ac, fc = builtin_aircraft("attas")
+    truth = {"CL_alpha": 5.21, "CL_q": 4.86, "CL_delta_e": 0.74, "Cm_alpha": -1.061,
+             "Cm_q": -15.96, "Cm_delta_e": -2.43}
+    model = build_model("quasi-steady+alpha-vane-offset", ac, fc)
+    z_model, z_robust = [], []
+    for seed in range(24):
+        rec = simulate(build_model("quasi-steady", ac, fc), truth, input="multisine",
+                       duration=25.0, seed=100 + seed, noise="realistic", turbulence="moderate")
+        res = fit(record_spectrum(rec, BAND), model, noise_model=NoiseSpec("bands-correlated"))
+        table, robust = res.estimate_table(), res.estimate_table(corrected=True)
+        z_model += [((table[n][0] - v) / table[n][1]) ** 2 for n, v in truth.items()]
+        z_robust += [((robust[n][0] - v) / robust[n][1]) ** 2 for n, v in truth.items()]
+    assert np.mean(z_model) > 1.5, np.mean(z_model)
+    assert 0.7 < np.mean(z_robust) < 1.4, np.mean(z_robust)

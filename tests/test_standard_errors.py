@@ -94,8 +94,9 @@ def test_fisher_information_and_standard_errors_match_the_analytic_jacobian():
     np.testing.assert_allclose(res.standard_errors, se, rtol=1e-5)
     table = res.estimate_table()
     np.testing.assert_allclose([table[p][1] for p in NAMES], se, rtol=1e-5)
-    # white residual: the coloured-residual correction is the bound up to sampling error
-    np.testing.assert_allclose(res.standard_errors_corrected, se, rtol=0.35)
+    # white residual: the noise-robust sandwich is the bound up to sampling error (their
+    # ratio has sd 0.11-0.20 over 40 white-noise 3211 records; 0.6 is 3 sd)
+    np.testing.assert_allclose(res.standard_errors_corrected, se, rtol=0.6)
 
 
 N_CAL = 600

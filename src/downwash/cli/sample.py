@@ -121,21 +121,25 @@ def cmd_sample(args) -> int:
     return 0
 
 
-COLOURED_RATIO = 1.25
-"""Corrected-to-Cramér-Rao standard-error ratio above which ``sample`` warns."""
+COLOURED_RATIO = 1.6
+"""Noise-robust-to-Cramér-Rao standard-error ratio above which ``sample`` warns.
+
+Where the noise model is right the ratio scatters about 1 with sd 0.11-0.20
+per derivative (40 white-noise records of the seed aircraft, 3211 input): 1.6
+is three of the largest of those sd above 1."""
 
 
 def _warn_coloured(summary: dict) -> None:
-    """Warn when the ML residual is coloured enough to widen the corrected errors."""
+    """Warn when the noise-robust errors of the ML fit are well above its Cramér-Rao bounds."""
     ratios = {n: p["crb_corrected"] / p["crb"] for n, p in summary["parameters"].items()
               if p.get("crb_corrected") and p.get("crb")}
     if ratios and max(ratios.values()) > COLOURED_RATIO:
         worst = max(ratios, key=ratios.get)
-        warnings.warn(f"the residual of the maximum-likelihood fit is coloured: standard "
-                      f"errors corrected for it are up to {ratios[worst]:.2f} x the "
-                      f"Cramér-Rao bounds ({worst}); this posterior, like the bounds, assumes "
-                      "white noise in each output, so it is too narrow by about as much",
-                      DownwashWarning, stacklevel=2)
+        warnings.warn(f"the residual of the maximum-likelihood fit is coloured or correlated "
+                      f"beyond the noise model: its noise-robust standard errors are up to "
+                      f"{ratios[worst]:.2f} x the Cramér-Rao bounds ({worst}); this "
+                      "posterior, like the bounds, assumes the noise model, so it is too "
+                      "narrow by about as much", DownwashWarning, stacklevel=2)
 
 
 def _print_summary(summary: dict) -> None:

@@ -121,7 +121,9 @@ class Marginal:
         return {
             "method": ("nuisance effects kept with weakly informative Normal priors; "
                        "posterior mode and Laplace covariance (Fisher information plus "
-                       "prior precision); drifts by one Gauss-Newton step"),
+                       "prior precision; the final standard errors are the noise-robust "
+                       "sandwich's, final.standard_errors_fisher the Laplace ones); "
+                       "drifts by one Gauss-Newton step"),
             "model": self.state.model.name,
             "effects": [{"effect": n.effect, "why": n.why,
                          "prior": {p: {"distribution": "Normal", "mu": m, "sigma": s}
