@@ -31,7 +31,7 @@ from downwash.cli.common import (
 from downwash.errors import OutputExistsError, PriorFileError, SettingsError
 from downwash.models import parameter_unit
 from downwash.plots import save_figure
-from downwash.posterior.run import sample_posterior
+from downwash.posterior.run import ROBUST_RATIO, sample_posterior
 from downwash.priors import load_prior
 from downwash.records import DownwashWarning
 from downwash.results import (
@@ -105,7 +105,7 @@ def cmd_sample(args) -> int:
                                   check_every=args.check_every, checkpoint=ckpt,
                                   resume=args.resume, progress=not args.quiet,
                                   truth=truth_of(records), command=command,
-                                  noise_model=args.noise_model)
+                                  noise_model=args.noise_model, robust=args.robust)
     if setup.drift:  # the posterior is conditional on them: the result says so
         result.tree.attrs[schema.DRIFT_REMOVED] = json.dumps(
             {n: [float(v), float(s)] for n, (v, s) in setup.drift.items()})
@@ -121,16 +121,22 @@ def cmd_sample(args) -> int:
     return 0
 
 
-COLOURED_RATIO = 1.6
-"""Noise-robust-to-Cramér-Rao standard-error ratio above which ``sample`` warns.
-
-Where the noise model is right the ratio scatters about 1 with sd 0.11-0.20
-per derivative (40 white-noise records of the seed aircraft, 3211 input): 1.6
-is three of the largest of those sd above 1."""
+COLOURED_RATIO = ROBUST_RATIO
+"""Noise-robust-to-Cramér-Rao standard-error ratio above which ``sample`` warns
+(when the likelihood was not curvature-adjusted, ``--robust off``)."""
 
 
 def _warn_coloured(summary: dict) -> None:
-    """Warn when the noise-robust errors of the ML fit are well above its Cramér-Rao bounds."""
+    """Warn when the noise-robust errors of the ML fit are well above its Cramér-Rao bounds.
+
+    Not where the run curvature-adjusted its likelihood (its posterior is as
+    wide as the sandwich): a line on stderr says so instead.
+    """
+    if summary.get("likelihood_adjustment") == "curvature":
+        print(f"likelihood curvature-adjusted to the noise-robust sandwich (its standard "
+              f"errors up to {summary.get('robust_ratio') or float('nan'):.2f} x the "
+              "Cramér-Rao bounds)", file=sys.stderr)
+        return
     ratios = {n: p["crb_corrected"] / p["crb"] for n, p in summary["parameters"].items()
               if p.get("crb_corrected") and p.get("crb")}
     if ratios and max(ratios.values()) > COLOURED_RATIO:
@@ -139,7 +145,8 @@ def _warn_coloured(summary: dict) -> None:
                       f"beyond the noise model: its noise-robust standard errors are up to "
                       f"{ratios[worst]:.2f} x the Cramér-Rao bounds ({worst}); this "
                       "posterior, like the bounds, assumes the noise model, so it is too "
-                      "narrow by about as much", DownwashWarning, stacklevel=2)
+                      "narrow by about as much (--robust auto or on adjusts it)",
+                      DownwashWarning, stacklevel=2)
 
 
 def _print_summary(summary: dict) -> None:
@@ -267,6 +274,10 @@ def register(sub) -> None:
                    help="auto (default): where the prior leaves the noise white and "
                         "marginalised, the noise model chosen from the maximum-likelihood "
                         "residual (white, bands or bands-correlated); or one by name")
+    s.add_argument("--robust", default="auto", choices=("auto", "on", "off"),
+                   help="curvature-adjust the likelihood to the noise-robust sandwich: auto "
+                        "(default: where the fit's noise-robust standard errors exceed 1.6 x "
+                        "its Cramer-Rao bounds), on, or off")
     s.add_argument("--out", required=True, help="RUN.nc (checkpoint: RUN.checkpoint.h5)")
     s.add_argument("--aircraft", help=aircraft_help("the sidecar's"))
     s.add_argument("--walkers", type=int, default=None,

@@ -150,8 +150,10 @@ def posterior_comparison(result: DiagnoseResult, *, seed: int = 0, max_steps: in
                             ("final", result.final_fit, final_model)):
         prior = default_prior(model, f.parameter_map.fixed,
                               normal=nuisance if label == "final" else None)
+        # the likelihood as it is: the final answer widens the posterior sd by its own
+        # sandwich-to-Laplace ratio (_widening), which an adjusted run would count twice
         run = sample_posterior(result.baseline_spectra, model, prior, seed=seed,
-                               max_steps=max_steps, progress=progress)
+                               max_steps=max_steps, progress=progress, robust="off")
         trees[label] = run.tree
         converged[label] = bool(run.run.converged)
         summary = summarize(run.tree)["parameters"]

@@ -5,7 +5,10 @@ and the Cramér-Rao comparison), builds the joint Whittle likelihood of all
 maneuvers, starts the walkers in a small ball around the estimate, runs emcee
 with independence proposals from the estimate's Gaussian mixed with
 differential evolution (:mod:`~downwash.posterior.moves`) to convergence
-(with a checkpoint, resumable) and returns the DataTree.
+(with a checkpoint, resumable) and returns the DataTree. Where the noise
+model describes the residual only roughly (the fit's noise-robust standard
+errors well above its Cramér-Rao bounds), the likelihood is curvature-adjusted
+to the sandwich first (:mod:`downwash.likelihood.adjusted`).
 """
 
 from __future__ import annotations
@@ -21,13 +24,14 @@ import numpy as np
 from downwash.errors import SettingsError
 from downwash.estimation import FitResult, fit
 from downwash.likelihood import JointLikelihood, SpectrumLikelihood
+from downwash.likelihood.adjusted import CurvatureAdjustedLikelihood, curvature_matrix
 from downwash.models import ShortPeriodModel
 from downwash.posterior.logpost import LogPosterior, initial_ball
 from downwash.posterior.sampler import SamplerRun, fingerprint, run_sampler
 from downwash.priors import PriorSet
 from downwash.spectra.spectrum import Spectrum
 
-__all__ = ["PosteriorRun", "build_log_posterior", "sample_posterior"]
+__all__ = ["ROBUST_RATIO", "PosteriorRun", "build_log_posterior", "sample_posterior"]
 
 log = logging.getLogger(__name__)
 
@@ -71,7 +75,7 @@ def sample_posterior(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodM
                      checkpoint: str | Path | None = None, resume: bool = False,
                      progress: bool = False, truth: Mapping[str, float] | None = None,
                      command: str | None = None, fit_result: FitResult | None = None,
-                     noise_model: str | None = None) -> PosteriorRun:
+                     noise_model: str | None = None, robust: str = "auto") -> PosteriorRun:
     """Sample the posterior of a model given maneuvers and a prior.
 
     Parameters
@@ -113,6 +117,14 @@ def sample_posterior(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodM
         that names a band model or samples the noise keeps its own. A name
         (``"white"``, ``"bands"``, ``"bands-correlated"``) replaces the prior's
         model where its treatment allows.
+    robust : {"auto", "on", "off"}
+        Curvature-adjust the likelihood to the noise-robust sandwich
+        (:mod:`downwash.likelihood.adjusted`): ``"auto"`` (default) where the
+        maximum-likelihood fit's noise-robust standard error of some free
+        parameter exceeds :data:`ROBUST_RATIO` x its Cramér-Rao bound (the
+        noise model describes the residual only roughly); ``"on"`` always;
+        ``"off"`` never. The result's attrs say which
+        (``likelihood_adjustment``, ``robust_ratio``).
 
     Returns
     -------
@@ -131,24 +143,69 @@ def sample_posterior(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodM
         raise SettingsError("the maximum-likelihood fit and the prior free different parameters")
     prior = prior.for_maneuvers(len(spectra))
     post = build_log_posterior(spectra, model, prior, fit_result)
+    ratio, matrix = _adjustment(fit_result, robust, prior.noise_model)
+    ml_cov = np.asarray(fit_result.covariance, dtype=float)
+    if matrix is not None:
+        post = LogPosterior(CurvatureAdjustedLikelihood(post.likelihood,
+                                                        fit_result.parameter_map,
+                                                        fit_result.estimates, matrix), prior)
+        ml_cov = np.asarray(fit_result.covariance_corrected, dtype=float)
     n_dim = len(prior.sampled_names)
     if n_walkers is None:
         n_walkers = max(32, 2 * ((4 * n_dim + 1) // 2))
-    center, cov = _start_point(post, fit_result)
+    center, cov = _start_point(post, fit_result, ml_cov)
     rng = np.random.default_rng(seed)
     start_walkers = initial_ball(center, cov, n_walkers, prior, rng)
     fp = fingerprint([s.sha256 or s.name for s in spectra],
                      [np.asarray(s.outputs).tobytes().hex()[:64] for s in spectra],
                      prior.text, model.name, seed, n_walkers, check_every, tau_factor,
-                     start_walkers, MOVES_VERSION, prior.noise_model)
+                     start_walkers, MOVES_VERSION, prior.noise_model,
+                     None if matrix is None else np.round(matrix, 12).tobytes().hex())
     run = run_sampler(post, start_walkers, names=post.names, seed=seed,
                       blob_names=post.blob_names, max_steps=max_steps,
                       check_every=check_every, tau_factor=tau_factor, checkpoint=checkpoint,
                       fingerprint=fp, resume=resume, progress=progress,
                       moves=_default_moves(center, cov))
     log.info(run.message)
-    tree = build_datatree(run, post, fit=fit_result, truth=truth, command=command)
+    tree = build_datatree(run, post, fit=fit_result, truth=truth, command=command,
+                          extra_attrs={"likelihood_adjustment":
+                                       "none" if matrix is None else "curvature",
+                                       "robust_ratio": float(ratio)})
     return PosteriorRun(tree=tree, fit=fit_result, log_posterior=post, run=run)
+
+
+ROBUST_RATIO = 1.6
+"""Noise-robust-to-Cramér-Rao standard-error ratio above which ``robust="auto"`` adjusts.
+
+Where the noise model is right the ratio scatters about 1 with sd 0.11-0.20
+per derivative (40 white-noise records of the seed aircraft, 3211 input): 1.6
+is three of the largest of those sd above 1."""
+
+
+def _adjustment(fit_result: FitResult, robust: str, noise_model: str
+                ) -> tuple[float, np.ndarray | None]:
+    """The largest robust-to-Cramér-Rao ratio and the curvature matrix, if the run adjusts.
+
+    The fit's information is the curvature of the likelihood sampled only when
+    both use the same noise model: a fit under another one adjusts nothing.
+    """
+    if robust not in ("auto", "on", "off"):
+        raise SettingsError(f"robust {robust!r}: use 'auto', 'on' or 'off'")
+    if getattr(fit_result, "noise_model", "white") != noise_model:
+        return float("nan"), None
+    cov = np.asarray(fit_result.covariance, dtype=float)
+    robust_cov = getattr(fit_result, "covariance_corrected", None)
+    if robust_cov is None:
+        return float("nan"), None
+    robust_cov = np.asarray(robust_cov, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratios = np.sqrt(np.diag(robust_cov) / np.diag(cov))
+    ratio = float(np.nanmax(ratios)) if np.any(np.isfinite(ratios)) else float("nan")
+    if robust == "off" or (robust == "auto" and not ratio > ROBUST_RATIO):
+        return ratio, None
+    if not (np.all(np.isfinite(cov)) and np.all(np.isfinite(robust_cov))):
+        return ratio, None
+    return ratio, curvature_matrix(cov, robust_cov)
 
 
 def _with_noise_model(spectra: list[Spectrum], model: ShortPeriodModel, prior: PriorSet,
@@ -185,12 +242,14 @@ def _default_moves(center: np.ndarray, cov: np.ndarray) -> list:
     return default_moves(center, cov)
 
 
-def _start_point(post: LogPosterior, fit_result: FitResult) -> tuple[np.ndarray, np.ndarray]:
+def _start_point(post: LogPosterior, fit_result: FitResult, ml_cov: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """Centre and covariance of the start ball (and of the independence move's guide).
 
     The Gaussian approximation of likelihood times prior around the ML estimate
-    (:func:`_gaussian_approximation`); with sampled noise levels, the ML estimate
-    and the levels' start values.
+    (:func:`_gaussian_approximation`, ``ml_cov`` the ML covariance: the
+    sandwich's for a curvature-adjusted likelihood); with sampled noise
+    levels, the ML estimate and the levels' start values.
 
     Raises
     ------
@@ -199,8 +258,7 @@ def _start_point(post: LogPosterior, fit_result: FitResult) -> tuple[np.ndarray,
     """
     prior = post.prior
     ml = np.asarray(fit_result.estimates, dtype=float)
-    moved, cov = _gaussian_approximation(ml, np.asarray(fit_result.covariance, dtype=float),
-                                         prior)
+    moved, cov = _gaussian_approximation(ml, ml_cov, prior)
     center = ml
     if prior.noise_treatment == "sampled":
         sig, n_freq = _noise_start(post.likelihood, fit_result.noise_psd)

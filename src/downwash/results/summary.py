@@ -102,7 +102,9 @@ def summarize(tree) -> dict:
            "message": str(tree.attrs.get("convergence_message", "")),
            "model": schema.model_name(tree),
            "prior_file": str(tree.attrs.get(schema.PRIOR_FILE, "")),
-           "noise_model": str(tree.attrs.get("noise_model", "white"))}
+           "noise_model": str(tree.attrs.get("noise_model", "white")),
+           "likelihood_adjustment": str(tree.attrs.get("likelihood_adjustment", "none")),
+           "robust_ratio": _finite_or_none(tree.attrs.get("robust_ratio"))}
     drift = schema.attr_json(tree, schema.DRIFT_REMOVED)
     if drift:
         out["drift_removed"] = drift
@@ -113,3 +115,12 @@ def summarize(tree) -> dict:
         out["crb_correlation"] = {"names": cov_names,
                                   "matrix": np.round(c / np.outer(se, se), 6).tolist()}
     return out
+
+
+def _finite_or_none(value) -> float | None:
+    """A finite float, or None (JSON has no NaN)."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        return None
+    return value if np.isfinite(value) else None
