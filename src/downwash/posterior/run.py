@@ -122,7 +122,8 @@ def sample_posterior(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodM
         (:mod:`downwash.likelihood.adjusted`): ``"auto"`` (default) where the
         maximum-likelihood fit's noise-robust standard error of some free
         parameter exceeds :data:`ROBUST_RATIO` x its Cramér-Rao bound (the
-        noise model describes the residual only roughly); ``"on"`` always;
+        noise model describes the residual only roughly; parameters on a
+        ridge, multiple correlation above 0.99, do not count); ``"on"`` always;
         ``"off"`` never. The result's attrs say which
         (``likelihood_adjustment``, ``robust_ratio``).
 
@@ -182,6 +183,10 @@ per derivative (40 white-noise records of the seed aircraft, 3211 input): 1.6
 is three of the largest of those sd above 1."""
 
 
+RIDGE_CORRELATION = 0.99
+"""Multiple correlation above which a parameter does not take part in ``auto``'s test."""
+
+
 def _adjustment(fit_result: FitResult, robust: str, noise_model: str
                 ) -> tuple[float, np.ndarray | None]:
     """The largest robust-to-Cramér-Rao ratio and the curvature matrix, if the run adjusts.
@@ -200,6 +205,11 @@ def _adjustment(fit_result: FitResult, robust: str, noise_model: str
     robust_cov = np.asarray(robust_cov, dtype=float)
     with np.errstate(invalid="ignore", divide="ignore"):
         ratios = np.sqrt(np.diag(robust_cov) / np.diag(cov))
+        # a parameter on a ridge (multiple correlation above RIDGE_CORRELATION) cannot
+        # test the noise model: its sandwich is as poorly determined as the ridge
+        multiple = np.sqrt(np.clip(1.0 - 1.0 / (np.diag(cov) * np.diag(np.linalg.pinv(cov))),
+                                   0.0, 1.0))
+    ratios = np.where(multiple <= RIDGE_CORRELATION, ratios, np.nan)
     ratio = float(np.nanmax(ratios)) if np.any(np.isfinite(ratios)) else float("nan")
     if robust == "off" or (robust == "auto" and not ratio > ROBUST_RATIO):
         return ratio, None
