@@ -200,6 +200,68 @@ def test_squared_residuals_in_chunks_equal_the_residuals_through_predict(
                                atol=1e-12 * np.abs(pointwise).max())
 
 
+# names whose effects are all folded: their sums come from RationalSums
+RATIONAL = {"quasi-steady", "unsteady-downwash", "downwash-lag", "quasi-steady+alpha-dot",
+            "quasi-steady-dimensional"}
+
+
+@pytest.mark.parametrize("end_terms", [True, False], ids=["end", "no-end"])
+@pytest.mark.parametrize("outputs", OUTPUT_SETS, ids=[",".join(o) for o in OUTPUT_SETS])
+@pytest.mark.parametrize("name", MODELS)
+def test_rational_sums_are_the_inner_products_of_the_end_columns(record, name, outputs,
+                                                                 end_terms):
+    """rho, g and G of RationalSums against the plain end columns, one output at a time.
+
+    The plain algorithm (``end_columns``: the 2x2 solve per frequency, the end
+    phase exp(-j w T) applied) gives ``r = U H - Z``, ``E_alpha``, ``E_q``;
+    RationalSums works in the frame rotated by exp(+j w T) with the end
+    columns' factor -exp(-j w T) left out, where ``g`` changes sign and ``rho``
+    and ``G`` do not. Only the models with no per-call effect have one.
+    """
+    lk, model = _likelihood(record, name, outputs, end_terms)
+    theta = _walkers(model, 5, seed=7)
+    spectrum, prepared = lk.spectrum, lk.prepared
+    u, z = spectrum.inputs[0], spectrum.outputs
+    turn = np.exp(1j * spectrum.omega * spectrum.duration) if end_terms else 1.0
+    rational = prepared.rational_sums(u * turn, z * turn, end_terms, len(theta))
+    assert (rational is not None) == (name in RATIONAL)
+    if rational is None:
+        return
+    m = np.full((len(outputs), 6, len(theta)), np.nan)
+    rational(theta, m)
+    h, e_alpha, e_q = prepared.end_columns(theta, spectrum.duration)
+    r = h * u - z  # (B, n_out, nf)
+    rho = np.sum(np.abs(r) ** 2, axis=-1).T
+    np.testing.assert_allclose(m[:, 0], rho, rtol=RTOL, atol=0)
+    if not end_terms:
+        return
+    e = (e_alpha, e_q)
+
+    def inner(a, b):
+        return np.sum((np.conj(a) * b).real, axis=-1).T
+
+    scale = np.sqrt(rho * np.stack([inner(c, c) for c in e]))  # |r| |E_c| per output
+    for c in (0, 1):
+        np.testing.assert_allclose(m[:, 1 + c], -inner(e[c], r), rtol=0,
+                                   atol=1e-12 * scale[c].max())
+    for k, (c, d) in enumerate(((0, 0), (0, 1), (1, 1))):
+        gram = inner(e[c], e[d])
+        bound = np.sqrt(inner(e[c], e[c]) * inner(e[d], e[d]))  # Cauchy-Schwarz
+        np.testing.assert_allclose(m[:, 3 + k], gram, rtol=0, atol=1e-12 * bound.max())
+
+
+def test_rational_rows_that_are_multiples_are_one(record):
+    """The vortex downwash's dZa and dMa are real multiples of one row: one row, not two."""
+    lk, _ = _likelihood(record, "unsteady-downwash", ("alpha", "q"), True)
+    lk.prepared._set_up_hot_path()
+    *_, rows = lk.prepared._rational_polys()
+    assert len(rows) == 1
+    lk, _ = _likelihood(record, "quasi-steady+alpha-dot", ("alpha", "q"), True)
+    lk.prepared._set_up_hot_path()
+    *_, rows = lk.prepared._rational_polys()
+    assert len(rows) == 1  # CL_alpha_dot's dZa and Cm_alpha_dot's dMa: both j w times a constant
+
+
 def test_results_are_not_overwritten_by_the_next_call(record):
     lk, model = _likelihood(record, "quasi-steady", ("alpha", "q", "az"), True)
     theta = _walkers(model, 4)

@@ -114,6 +114,7 @@ class SpectrumLikelihood(Likelihood):
         self._z = spectrum.outputs[None]  # (1, n_out, nf)
         self._u = spectrum.inputs[0][None, None]  # (1, 1, nf)
         self._work: dict = {}  # residual_sums' work arrays per batch size, shared by copies
+        self._profile_cache: tuple | None = None  # (noise model, matrix of _profile)
 
     @classmethod
     def for_outputs(cls, spectrum: Spectrum, model: ShortPeriodModel,
@@ -257,13 +258,17 @@ class SpectrumLikelihood(Likelihood):
         from per-output real Gram sums, so the corrected residuals are never formed.
         Non-finite results (singular parameter sets) are ``inf``.
 
-        The model columns come from :meth:`PreparedModel.response_columns` into a
-        work array kept between calls. With end terms its end columns lack their
-        factor ``-exp(-j omega T)``; the data and input are multiplied by
-        ``exp(+j omega T)`` instead (once, cached), which leaves every real inner
-        product unchanged. All inner products of one output, ``rho = |r|^2``,
-        ``g = Re(E^H r)`` and ``gram = Re(E^H E)``, are dot products of the real
-        views (re/im pairs) of the contiguous rows ``r, E_alpha, E_q``.
+        For the two-state model whose effects are all folded, the sums come from
+        :class:`~downwash.models.fast.RationalSums` (the columns as ratios of
+        fixed frequency rows with per-walker factors; the columns themselves are
+        not formed). Otherwise the model columns come from
+        :meth:`PreparedModel.response_columns` into a work array kept between
+        calls. With end terms its end columns lack their factor ``-exp(-j omega
+        T)``; the data and input are multiplied by ``exp(+j omega T)`` instead
+        (once, cached), which leaves every real inner product unchanged. All
+        inner products of one output, ``rho = |r|^2``, ``g = Re(E^H r)`` and
+        ``gram = Re(E^H E)``, are dot products of the real views (re/im pairs)
+        of the contiguous rows ``r, E_alpha, E_q``.
         """
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
         end = self.spectrum.end_terms
@@ -282,43 +287,95 @@ class SpectrumLikelihood(Likelihood):
             q[~np.all(np.isfinite(q), axis=-1)] = np.inf
         return q
 
-    def _hot_sums(self, theta: np.ndarray, work: tuple, end: bool
+    def _hot_sums(self, theta: np.ndarray, work: tuple, end: bool, columns: bool = False
                   ) -> tuple[np.ndarray, np.ndarray | None]:
         """The body of :meth:`residual_sums` on a batch's work arrays.
 
         Returns the profiled sums ``q`` ``(B, n_out)`` and, with end terms, the
         profiled end states ``x`` ``(2, B)`` (in the rotated frame of the end
-        columns); ``work``'s array ``out`` then holds the model minus the data
-        (column 0) and the two end columns.
+        columns). With ``columns`` (or where :class:`RationalSums` does not
+        apply) the sums come from the model columns, and ``work``'s array
+        ``out`` then holds the model minus the data (column 0) and the two end
+        columns.
         """
-        u, z, out, m, f = work[2:]
+        u, z, out, m, f, rational = work[2:]
         with np.errstate(all="ignore"):
-            self.prepared.response_columns(theta, u, end_columns=end, out=out)
-            r = out[:, 0]  # (n_out, B, nf): the model minus the data
-            r -= z
-            c = out.view(float)  # (n_out, n_col, B, 2 nf)
+            if rational is not None and not columns:
+                self.prepared.check(theta)
+                rational(theta, m)
+            else:
+                self.prepared.response_columns(theta, u, end_columns=end, out=out)
+                r = out[:, 0]  # (n_out, B, nf): the model minus the data
+                r -= z
+                c = out.view(float)  # (n_out, n_col, B, 2 nf)
+                if not end:
+                    return np.vecdot(c[:, 0], c[:, 0]).T, None
+                # m[o] = rho, g0, g1, gram00, gram01, gram11 of output o, each (B,)
+                np.vecdot(c[:, :1], c, out=m[:, 0:3])
+                np.vecdot(c[:, 1:2], c[:, 1:], out=m[:, 3:5])
+                np.vecdot(c[:, 2], c[:, 2], out=m[:, 5])
             if not end:
-                return np.vecdot(c[:, 0], c[:, 0]).T, None
-            # m[o] = rho, g0, g1, gram00, gram01, gram11 of output o, each (B,)
-            np.vecdot(c[:, :1], c, out=m[:, 0:3])
-            np.vecdot(c[:, 1:2], c[:, 1:], out=m[:, 3:5])
-            np.vecdot(c[:, 2], c[:, 2], out=m[:, 5])
-            # weighted sums over outputs: b = s[1:3] and the 2x2 matrix s[3:6]
-            s = (self._noise.weights @ m.reshape(self.n_outputs, -1)).reshape(6, -1)
-            b, a = s[1:3], s[3:6]  # a = (a00, a01, a11)
-            a[::2] += 1e-12 * (a[0] + a[2])
-            det = a[0] * a[2] - a[1] * a[1]
-            x = (a[2::-2] * b - a[1] * b[::-1]) / det  # (x0, x1), Cramer's rule
-            # q = v^T M v with v = (1, -x0, -x1): the six sums times f
-            np.multiply(x, -2.0, out=f[1:3])
-            np.multiply(x[0], x, out=f[3:5])
-            np.multiply(x[1], x[1], out=f[5])
-            f[4] *= 2.0
-            q = np.einsum("okb,kb->bo", m, f)
-            # never below 1e-300 rho (rounding), as before (rho >= 0, so the old
-            # max(rho, 1e-300) only ever changed 1e-300 * rho from 0 to 0)
-            np.maximum(q, 1e-300 * m[:, 0].T, out=q)
-        return q, x
+                return m[:, 0].T.copy(), None
+            q = self._profile(m, f)
+        return q, (f[[6, 8]] if columns else None)
+
+    def _profile(self, m: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """The profiled sums ``q`` ``(B, n_out)`` from ``m``; the end states into ``f``.
+
+        ``m[o]`` holds rho, g0, g1, gram00, gram01, gram11 of output o, each
+        ``(B,)``. The end states solve ``A x = b`` with ``b = sum_o w_o g_o`` and
+        ``A = sum_o w_o gram_o`` (its diagonal raised by ``1e-12`` of its trace),
+        by Cramer's rule; then ``q_o = rho_o - 2 x.g_o + x^T gram_o x``, never
+        below ``1e-300 rho_o`` (rounding). Every weighted sum the rule needs
+        is one row of a product with a matrix made once per noise model
+        (:meth:`_profile_matrix`). ``f`` ``(9 + 36, B)`` is work space, ``f[0] = 1``;
+        on return ``f[6]`` and ``f[8]`` are the end states x0, x1.
+        """
+        nb = m.shape[-1]
+        s = f[9:45].reshape(4, 9, nb)  # P, Q, R, S
+        np.matmul(self._profile_matrix(), m.reshape(6 * self.n_outputs, nb),
+                  out=s.reshape(36, nb))
+        s[0] *= s[1]
+        s[2] *= s[3]
+        s[0] -= s[2]  # det, then 8 numerators of Cramer's rule
+        np.divide(s[0, 1:], s[0, 0], out=f[1:9])  # -2 x0, -2 x1, x0, x0, x1, x0, 2 x1, x1
+        np.multiply(f[3:6], f[6:9], out=f[3:6])  # x0^2, 2 x0 x1, x1^2
+        q = np.vecdot(m, f[:6], axis=-2)  # (n_out, B)
+        np.multiply(m[:, 0], 1e-300, out=s[1, :self.n_outputs])
+        np.maximum(q, s[1, :self.n_outputs], out=q)
+        return q.T
+
+    def _profile_matrix(self) -> np.ndarray:
+        """The matrix of :meth:`_profile`, made once per noise model.
+
+        Rows ``P, Q, R, S`` (9 each) with ``P Q - R S`` = det, then ``c x0 det``
+        or ``c x1 det`` for the factors ``c`` of :meth:`_profile`'s buffer.
+        """
+        cached = self._profile_cache
+        if cached is not None and cached[0] is self._noise:
+            return cached[1]
+        n_out = self.n_outputs
+        w = np.asarray(self._noise.weights, dtype=float)
+
+        def form(**parts):  # a weighted sum over outputs of m's rows
+            row = np.zeros((n_out, 6))
+            for k, c in parts.items():
+                row[:, "rho g0 g1 a00 a01 a11".split().index(k)] = c * w
+            return row.reshape(-1)
+
+        b0, b1, a01 = form(g0=1.0), form(g1=1.0), form(a01=1.0)
+        a00 = form(a00=1.0 + 1e-12, a11=1e-12)  # the diagonal raised by 1e-12 trace
+        a11 = form(a11=1.0 + 1e-12, a00=1e-12)
+        p, q, r, s = [a00], [a11], [a01], [a01]  # det = a00 a11 - a01^2
+        for c, x in ((-2.0, 0), (-2.0, 1), (1.0, 0), (1.0, 0), (1.0, 1), (1.0, 0),
+                     (2.0, 1), (1.0, 1)):
+            if x == 0:  # x0 det = a11 b0 - a01 b1
+                p.append(c * a11), q.append(b0), r.append(c * a01), s.append(b1)
+            else:  # x1 det = a00 b1 - a01 b0
+                p.append(c * a00), q.append(b1), r.append(c * a01), s.append(b0)
+        matrix = np.stack(p + q + r + s)
+        self._profile_cache = (self._noise, matrix)
+        return matrix
 
     def hot_squared_residuals(self, theta: np.ndarray, chunk: int | None = None) -> np.ndarray:
         """:meth:`squared_residuals` on the hot path of :meth:`residual_sums`, in chunks.
@@ -361,7 +418,7 @@ class SpectrumLikelihood(Likelihood):
                 part = np.concatenate([part, np.repeat(part[-1:], chunk - part.shape[0], 0)])
             work = self._residual_work(part.shape[0])
             try:
-                _, x = self._hot_sums(part, work, end)
+                _, x = self._hot_sums(part, work, end, columns=True)
                 out = work[4]
                 with np.errstate(all="ignore"):
                     r = out[:, 0]  # (n_out, B, nf)
@@ -380,11 +437,13 @@ class SpectrumLikelihood(Likelihood):
     def _residual_work(self, batch: int) -> tuple | None:
         """Cached arrays of :meth:`residual_sums` for a batch size, taken out of the cache.
 
-        Returns ``(spectrum, prepared, input, data, out, m, f)``: what it was
-        made for; the input spectrum and the data (broadcast to ``(n_out, batch,
-        nf)``), both times ``exp(+j omega T)`` with end terms; the work array for
-        :meth:`PreparedModel.response_columns`; room for the six inner products
-        per output and for their factors in the profiled sum. The caller puts it
+        Returns ``(spectrum, prepared, input, data, out, m, f, rational)``: what
+        it was made for; the input spectrum and the data (broadcast to ``(n_out,
+        batch, nf)``), both times ``exp(+j omega T)`` with end terms; the work
+        array for :meth:`PreparedModel.response_columns`; room for the six inner
+        products per output and for their factors in the profiled sum; the
+        :class:`~downwash.models.fast.RationalSums` of the batch, or ``None``
+        where the model has none. The caller puts it
         back into ``self._work[batch]`` (taking it out keeps concurrent calls
         from sharing it). ``None`` with end terms and a non-finite record length.
         """
@@ -397,11 +456,12 @@ class SpectrumLikelihood(Likelihood):
             if end:
                 turn = np.conj(self.prepared.end_phase(self.spectrum.duration))
                 u, z = u * turn, z * turn
+            rational = self.prepared.rational_sums(u, z, end, batch)
             z = np.ascontiguousarray(np.broadcast_to(
                 z[:, None, :], (self.n_outputs, batch, self.n_freq)))
             out = np.empty((self.n_outputs, 3 if end else 1, batch, self.n_freq), complex)
             work = (self.spectrum, self.prepared, u, z, out,
-                    np.empty((self.n_outputs, 6, batch)), np.ones((6, batch)))
+                    np.empty((self.n_outputs, 6, batch)), np.ones((45, batch)), rational)
         return work
 
     def squared_residuals(self, theta: np.ndarray) -> np.ndarray:

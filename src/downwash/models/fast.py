@@ -20,7 +20,7 @@ from downwash.models.terms import Terms
 if TYPE_CHECKING:  # the model module imports this one
     from downwash.models.base import ShortPeriodModel
 
-__all__ = ["PreparedModel"]
+__all__ = ["PreparedModel", "RationalSums"]
 
 
 class PreparedModel:
@@ -554,6 +554,79 @@ class PreparedModel:
                 if accel:
                     az_q -= t.az_qdot
 
+    def rational_sums(self, input_spectrum: np.ndarray, data: np.ndarray, end_columns: bool,
+                      batch: int) -> RationalSums | None:
+        """The Gram sums of the likelihood's hot path for a batch size, or None.
+
+        Available for the plain two-state model whose effects are all folded
+        (:meth:`_linear_effects`): its columns are then ratios of fixed
+        frequency rows with per-walker polynomial factors (:class:`RationalSums`).
+        ``None`` for every other model (per-call effects, other prepared
+        classes) and an empty batch; the caller then uses :meth:`response_columns`.
+        """
+        if type(self) is not PreparedModel or batch == 0:
+            return None
+        if not self._hot_path_ready:
+            self._set_up_hot_path()
+        if self._runtime_effects:
+            return None
+        return RationalSums(self, input_spectrum, data, end_columns, batch)
+
+    def _rational_polys(self) -> tuple[dict, list[dict], list[tuple[dict, dict]], list]:
+        """The 2x2 system's determinant and numerators as polynomials (:class:`RationalSums`).
+
+        Returns ``(det, h, e, rows)``: each polynomial maps ``(monomial,
+        row)`` to a real factor, the monomial a sorted tuple of variables (0-5:
+        Za, Zq, Zd, Ma, Mq, Md; 6 on: the folded effects' parameters), the row
+        ``(p, effect rows)``: ``(j omega)^p`` times the product of those rows of
+        ``rows`` (the folded effects' dZa and dMa). ``h[o]``: numerator of the
+        response of output o (times the input); ``e[o]``: of its two end
+        columns, as :meth:`response_columns` forms them.
+        """
+        one, s = (0, ()), (1, ())
+        var = [{((i,), one): 1.0} for i in range(6)]
+        za, zq, zd, ma_base, mq, md = var
+        rows: list[np.ndarray] = []
+
+        def row_of(f: np.ndarray) -> tuple[int, float]:
+            """Index of ``f`` among ``rows`` and its real factor.
+
+            Rows that are real multiples of one another (to rounding), as the
+            vortex downwash's dZa and dMa, are one row.
+            """
+            for i, g in enumerate(rows):
+                c = float(np.vdot(g, f).real / np.vdot(g, g).real)
+                if np.max(np.abs(f - c * g)) <= 1e-14 * np.max(np.abs(f)):
+                    return i, c
+            rows.append(f)
+            return len(rows) - 1, 1.0
+
+        a11 = _p_add({((), s): 1.0}, za, -1.0)
+        ma = dict(ma_base)
+        linear = self._linear_effects()
+        folded = [f for i in sorted(linear) for f in linear[i]]
+        for j, (_, f_za, f_ma) in enumerate(folded):
+            for f, sign, target in ((f_za, -1.0, "a11"), (f_ma, 1.0, "ma")):
+                if np.any(f != 0):
+                    i, c = row_of(f)
+                    term = {((6 + j,), (0, (i,))): c}
+                    if target == "a11":
+                        a11 = _p_add(a11, term, sign)
+                    else:
+                        ma = _p_add(ma, term, sign)
+        a22 = _p_add({((), s): 1.0}, mq, -1.0)
+        a12 = _p_add({((), one): 1.0}, zq)
+        det = _p_add(_p_mul(a11, a22), _p_mul(a12, ma), -1.0)
+        v = self.model.flight.airspeed
+        sv = {((), s): v}
+        n1 = _p_add(_p_mul(sv, a22), ma, -v)  # V (j w a22 - ma)
+        n2 = _p_add(_p_mul(sv, a12), a11, -v)  # V (j w a12 - a11)
+        states = {"alpha": (a22, a12), "q": (ma, a11), "az": (n1, n2)}
+        ends = {"alpha": (a22, a12), "q": (ma, a11), "az": (_p_add(n1, det, -v), n2)}
+        outputs = self.model.outputs
+        h = [_p_add(_p_mul(zd, states[o][0]), _p_mul(md, states[o][1])) for o in outputs]
+        return det, h, [ends[o] for o in outputs], rows
+
     def end_phase(self, duration: float) -> np.ndarray:
         """``exp(-j omega T)`` at the grid for a record length ``T`` [s], cached per length.
 
@@ -576,3 +649,236 @@ def _is_one(value) -> bool:
     return isinstance(value, float | int | complex) and value == 1
 
 
+
+
+class RationalSums:
+    """The likelihood's Gram sums per output, from the model's rational form.
+
+    For the two-state model whose effects are all folded (:meth:`PreparedModel.
+    rational_sums`), every column of :meth:`PreparedModel.response_columns` is
+    ``N / det``: the determinant ``det`` and the numerators ``N`` are sums of
+    fixed frequency rows (``(j omega)^p``, the effects' dZa and dMa, times the
+    input or the data) with real factors that are polynomials in the
+    parameters of each walker. The residual of output o is ``r = (U N_h -
+    Z det) / det``. The sums the likelihood needs are then, with the real
+    weight ``w = 1/|det|^2``,
+
+    * ``rho = sum w |U N_h - Z det|^2`` (the residual numerator formed per
+      walker and frequency: one matrix product),
+    * ``g_c = Re(E_c^H r) = sum_k e_ck sum w Re(conj(phi_k) (U N_h - Z det))``,
+    * ``G_cd = Re(E_c^H E_d) = sum_kl e_ck e_dl sum w Re(conj(phi_k) phi_l)``,
+
+    ``phi_k`` the rows of the end numerators, ``e_ck`` their factors. So per
+    call: one product for the factors, two for ``det`` and the residual
+    numerators, the weight, and the frequency sums as products against fixed
+    rows (the end columns themselves are never formed); then the sums of
+    ``g`` and ``G`` over their nonzero terms. Complex rows are stored as real
+    ``(re..., im...)`` rows, whose dot products are ``Re(conj(a) b)``. Work
+    arrays are kept per instance (one batch size; not for concurrent use).
+
+    Parameters
+    ----------
+    prepared : PreparedModel
+        The model bound to its grid.
+    input_spectrum : ndarray
+        Complex ``(n_freq,)``, as passed to :meth:`PreparedModel.response_columns`.
+    data : ndarray
+        Complex ``(n_outputs, n_freq)``: the measured outputs (rotated as the
+        input is, see :meth:`PreparedModel.response_columns`).
+    end_columns : bool
+        Whether the end terms are profiled (sums ``g``, ``G`` too).
+    batch : int
+        Walkers per call.
+    """
+
+    def __init__(self, prepared: PreparedModel, input_spectrum: np.ndarray, data: np.ndarray,
+                 end_columns: bool, batch: int) -> None:
+        det, h, e, rows = prepared._rational_polys()
+        jw, nf = prepared.jw, prepared.omega.size
+        n_out = len(h)
+        self.end_columns = end_columns
+        self.batch = batch
+
+        def row(key):
+            power, effs = key
+            value = np.ones(nf, complex) if power == 0 else jw**power
+            for k in effs:
+                value = value * rows[k]
+            return value
+
+        def split(c):
+            return np.concatenate([c.real, c.imag])
+
+        def factors(poly, key, sign=1.0):
+            return {mono: sign * c for (mono, k), c in poly.items() if k == key}
+
+        # the factors' entries: a constant one, det, the residual numerator of each
+        # output (the input's rows, then the data's), the end numerators (o, c, row)
+        det_keys = sorted({k for _, k in det})
+        entries = [{(): 1.0}, *(factors(det, k) for k in det_keys)]
+        h_keys = [sorted({k for _, k in poly}) for poly in h]
+        n_res = max(len(k) for k in h_keys) + len(det_keys)
+        res_rows = np.zeros((n_out, n_res, 2 * nf))
+        u = np.asarray(input_spectrum, complex)
+        z = np.asarray(data, complex).reshape(n_out, nf)
+        for o in range(n_out):
+            block = [factors(h[o], k) for k in h_keys[o]]
+            block += [factors(det, k, -1.0) for k in det_keys]
+            entries += block + [{}] * (n_res - len(block))
+            for i, k in enumerate(h_keys[o]):
+                res_rows[o, i] = split(u * row(k))
+            for i, k in enumerate(det_keys):
+                res_rows[o, len(h_keys[o]) + i] = split(z[o] * row(k))
+        nd = 1 + len(det_keys)
+        e_off = nd + n_out * n_res
+        if end_columns:
+            e_keys = sorted({k for pair in e for poly in pair for _, k in poly})
+            entries += [factors(poly, k) for pair in e for poly in pair for k in e_keys]
+        # the monomials (features): 1, every variable, then the products by degree
+        self._n_fold = prepared._coef_map.shape[0] - 7  # the folded effects' parameters
+        n_var = 6 + self._n_fold
+        monos = {m for entry in entries for m in entry}
+        higher = sorted((m for m in monos if len(m) > 1), key=lambda m: (len(m), m))
+        features = [(), *((i,) for i in range(n_var)), *higher]
+        index = {m: i for i, m in enumerate(features)}
+        self._products = []  # (factor rows, slice, buffer): one multiplication per degree
+        for degree in sorted({len(m) for m in higher}):
+            group = [m for m in higher if len(m) == degree]
+            lo = index[group[0]]
+            self._products.append((np.array([index[m[:-1]] for m in group]
+                                            + [index[m[-1:]] for m in group]),
+                                   slice(lo, lo + len(group)),
+                                   np.empty((2, len(group), batch))))
+        cmap = np.zeros((len(entries), len(features)))
+        for i, entry in enumerate(entries):
+            for mono, c in entry.items():
+                cmap[i, index[mono]] += c
+        self._cmap = cmap
+        fold = prepared._fold_columns
+        if fold is None or fold == slice(6, 6 + self._n_fold):  # theta[:, :n_var] in one go
+            self._fold = None
+            self._scale = np.concatenate([prepared._base_scale, np.ones(self._n_fold)])[:, None]
+        else:
+            self._fold = fold
+            self._scale = np.asarray(prepared._base_scale, float)[:, None]
+        self._feat = np.ones((len(features), batch))
+        # the factors and (with end columns) the moments, in one array for the terms
+        n_moments = 0
+        if end_columns:
+            ne = len(e_keys)
+            n_moments = ne * (ne + 1) // 2 + ne * n_out
+        self._src = np.empty((len(entries) + n_moments, batch))
+        self._coef = self._src[:len(entries)]
+        det_rows = np.stack([split(row(k)) for k in det_keys])
+        self._det_rows = (det_rows[:, :nf].copy(), det_rows[:, nf:].copy())  # re, im
+        self._det_coef = self._coef[1:nd].T
+        self._res_rows = res_rows
+        self._res_coef = self._coef[nd:e_off].reshape(n_out, n_res, batch).transpose(0, 2, 1)
+        self._det = np.empty((2, batch, nf))
+        self._w = np.empty((batch, 2 * nf))  # the weight, twice (re and im halves)
+        self._res = np.empty((n_out, batch, 2 * nf))
+        self._y = np.empty((n_out, batch, 2 * nf))
+        self._nf = nf
+        self._w_halves = self._w.reshape(batch, 2, nf)
+        self._w_one = self._det[0][:, None, :]
+        self._w_t = self._det[0].T
+        if not end_columns:
+            return
+        # moments: sum w Re(conj(phi_k) phi_l) (pairs k <= l), then sum w Re(conj(phi_k) r_o)
+        ne = len(e_keys)
+        phi = np.stack([split(row(k)) for k in e_keys])  # (ne, 2 nf)
+        self._e_rows = phi
+        cplx = phi[:, :nf] + 1j * phi[:, nf:]
+        pairs = [(a, b) for a in range(ne) for b in range(a, ne)]
+        self._q_rows = np.stack([(np.conj(cplx[a]) * cplx[b]).real for a, b in pairs])
+        self._q = self._src[len(entries):len(entries) + len(pairs)]
+        self._r = self._src[len(entries) + len(pairs):]
+        pair_at = {p: len(entries) + i for i, p in enumerate(pairs)}
+        r_at = len(entries) + len(pairs)
+
+        def e_at(o, c, k):
+            return e_off + (2 * o + c) * ne + k
+
+        def nonzero(o, c):
+            return [k for k in range(ne) if np.any(cmap[e_at(o, c, k)] != 0)]
+
+        # every g and G is a sum of terms src[a] src[b] src[c] (factors and moments;
+        # src[0] = 1); their targets are the rows of m (output, quantity) with the
+        # quantities rho, g0, g1, G00, G01, G11
+        terms = []  # (a, b, c, target)
+        for o in range(n_out):
+            for c in (0, 1):
+                for k in nonzero(o, c):
+                    terms.append((e_at(o, c, k), r_at + k * n_out + o, 0, 6 * o + 1 + c))
+            for t, (c, d) in enumerate(((0, 0), (0, 1), (1, 1))):
+                for k in nonzero(o, c):
+                    for kk in nonzero(o, d):
+                        if c == d and kk < k:  # G00, G11: (k, kk) and (kk, k) once, twice
+                            continue
+                        terms.append((e_at(o, c, k), e_at(o, d, kk),
+                                      pair_at[min(k, kk), max(k, kk)], 6 * o + 3 + t,
+                                      2.0 if c == d and kk != k else 1.0))
+        self._term_index = np.array([t[:3] for t in terms]).T.reshape(-1)
+        self._term_sum = np.zeros((6 * n_out, len(terms)))
+        self._term_sum[[t[3] for t in terms], np.arange(len(terms))] = [
+            t[4] if len(t) > 4 else 1.0 for t in terms]
+        self._terms = np.empty((3, len(terms), batch))
+        self._terms_flat = self._terms.reshape(-1, batch)
+        self._r_flat = self._r.reshape(-1, n_out * batch)
+        self._y_flat_t = self._y.reshape(n_out * batch, 2 * nf).T
+
+    def __call__(self, theta: np.ndarray, m: np.ndarray) -> None:
+        """Fill ``m`` ``(n_outputs, 6, batch)``: rho, g0, g1, G00, G01, G11 per output.
+
+        Without end columns only rho (``m[:, 0]``). ``theta`` is ``(batch,
+        n_params)``, checked by the caller; ``m`` C-contiguous. Non-finite
+        values propagate (the caller turns them into ``inf``).
+        """
+        feat = self._feat
+        if self._fold is None:
+            np.multiply(theta[:, :self._scale.shape[0]].T, self._scale,
+                        out=feat[1:1 + self._scale.shape[0]])
+        else:
+            np.multiply(theta[:, :6].T, self._scale, out=feat[1:7])
+            feat[7:7 + self._n_fold] = theta[:, self._fold].T
+        for factors, rows, buf in self._products:
+            np.take(feat, factors, axis=0, out=buf.reshape(-1, buf.shape[-1]), mode="clip")
+            np.multiply(buf[0], buf[1], out=feat[rows])
+        coef = self._coef
+        np.matmul(self._cmap, feat, out=coef)
+        det, w, res, y = self._det, self._w, self._res, self._y
+        np.matmul(self._det_coef, self._det_rows[0], out=det[0])
+        np.matmul(self._det_coef, self._det_rows[1], out=det[1])
+        np.matmul(self._res_coef, self._res_rows, out=res)
+        np.square(det, out=det)
+        np.add(det[0], det[1], out=det[0])
+        np.divide(1.0, det[0], out=det[0])  # w, once per frequency
+        np.copyto(self._w_halves, self._w_one)  # and twice
+        np.multiply(res, w, out=y)
+        if self.end_columns:  # the moments and the terms of g and G, into m
+            np.matmul(self._q_rows, self._w_t, out=self._q)
+            np.matmul(self._e_rows, self._y_flat_t, out=self._r_flat)
+            terms = self._terms
+            np.take(self._src, self._term_index, axis=0, out=self._terms_flat, mode="clip")
+            terms[0] *= terms[1]
+            terms[0] *= terms[2]
+            np.matmul(self._term_sum, terms[0], out=m.reshape(self._term_sum.shape[0], -1))
+        np.vecdot(y, res, out=m[:, 0])
+
+
+def _p_add(a: dict, b: dict, scale: float = 1.0) -> dict:
+    """``a + scale b`` of two polynomials (:meth:`PreparedModel._rational_polys`)."""
+    out = dict(a)
+    for key, c in b.items():
+        out[key] = out.get(key, 0.0) + scale * c
+    return {k: c for k, c in out.items() if c != 0.0}
+
+
+def _p_mul(a: dict, b: dict) -> dict:
+    """Product of two polynomials (:meth:`PreparedModel._rational_polys`)."""
+    out: dict = {}
+    for (ma, (pa, ea)), ca in a.items():
+        for (mb, (pb, eb)), cb in b.items():
+            key = (tuple(sorted(ma + mb)), (pa + pb, tuple(sorted(ea + eb))))
+            out[key] = out.get(key, 0.0) + ca * cb
+    return {k: c for k, c in out.items() if c != 0.0}
