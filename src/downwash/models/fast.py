@@ -770,7 +770,7 @@ class RationalSums:
         self._src = np.empty((len(entries) + n_moments, batch))
         self._coef = self._src[:len(entries)]
         det_rows = np.stack([split(row(k)) for k in det_keys])
-        self._det_rows = (det_rows[:, :nf].copy(), det_rows[:, nf:].copy())  # re, im
+        self._det_rows = np.stack([det_rows[:, :nf], det_rows[:, nf:]])  # re, im
         self._det_coef = self._coef[1:nd].T
         self._res_rows = res_rows
         self._res_coef = self._coef[nd:e_off].reshape(n_out, n_res, batch).transpose(0, 2, 1)
@@ -847,8 +847,7 @@ class RationalSums:
         coef = self._coef
         np.matmul(self._cmap, feat, out=coef)
         det, w, res, y = self._det, self._w, self._res, self._y
-        np.matmul(self._det_coef, self._det_rows[0], out=det[0])
-        np.matmul(self._det_coef, self._det_rows[1], out=det[1])
+        np.matmul(self._det_coef, self._det_rows, out=det)  # re, im
         np.matmul(self._res_coef, self._res_rows, out=res)
         np.square(det, out=det)
         np.add(det[0], det[1], out=det[0])
