@@ -97,6 +97,13 @@ def stages(lk, theta: np.ndarray, repeat: int) -> dict:
         else:
             out["response_with_end_basis (H and E)"] = time_call(
                 lambda: prepared.response_with_end_basis(theta, duration), repeat=repeat)
+    work = lk._residual_work(len(theta))  # the hot path's work arrays (put back below)
+    lk._work[len(theta)] = work
+    rational = work[-1] if work is not None else None
+    if rational is not None:  # the sums of residual_sums for models with folded effects only
+        m = np.empty((lk.n_outputs, 6, len(theta)))
+        out["RationalSums (rho, g, G of every output)"] = time_call(
+            lambda: rational(theta, m), repeat=repeat)
     out["PreparedModel.__call__ (H only)"] = time_call(lambda: prepared(theta), repeat=repeat)
     out["residual_sums (all)"] = time_call(lambda: lk.residual_sums(theta), repeat=repeat)
     out["log_likelihood (all)"] = time_call(lambda: lk.log_likelihood(theta), repeat=repeat)

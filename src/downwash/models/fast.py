@@ -3,9 +3,12 @@
 :class:`PreparedModel` computes frequency-only quantities once per grid and
 evaluates batches of parameter vectors: :meth:`PreparedModel.response` and
 :meth:`PreparedModel.end_columns` (the plain algorithm, used by predictions)
-and :meth:`PreparedModel.response_columns` (the likelihood's hot path: one
-matrix product for the base and the linear effects, work arrays kept between
-calls). Arrays are indexed ``[..., output, input, frequency]``.
+and :meth:`PreparedModel.response_columns` (the columns of the likelihood's
+hot path: one matrix product for the base and the linear effects, work arrays
+kept between calls). :class:`RationalSums` (from
+:meth:`PreparedModel.rational_sums`) gives the likelihood's inner products of
+those columns without forming them, for models whose effects are all linear
+in their parameters. Arrays are indexed ``[..., output, input, frequency]``.
 """
 
 from __future__ import annotations
