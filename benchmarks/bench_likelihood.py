@@ -99,7 +99,7 @@ def stages(lk, theta: np.ndarray, repeat: int) -> dict:
                 lambda: prepared.response_with_end_basis(theta, duration), repeat=repeat)
     work = lk._residual_work(len(theta))  # the hot path's work arrays (put back below)
     lk._work[len(theta)] = work
-    rational = work[-1] if work is not None else None
+    rational = work[7] if work is not None and len(work) > 7 else None  # none before it
     if rational is not None:  # the sums of residual_sums for models with folded effects only
         m = np.empty((lk.n_outputs, 6, len(theta)))
         out["RationalSums (rho, g, G of every output)"] = time_call(
