@@ -366,14 +366,14 @@ class SpectrumLikelihood(Likelihood):
         b0, b1, a01 = form(g0=1.0), form(g1=1.0), form(a01=1.0)
         a00 = form(a00=1.0 + 1e-12, a11=1e-12)  # the diagonal raised by 1e-12 trace
         a11 = form(a11=1.0 + 1e-12, a00=1e-12)
-        p, q, r, s = [a00], [a11], [a01], [a01]  # det = a00 a11 - a01^2
+        blocks = [(a00, a11, a01, a01)]  # det = a00 a11 - a01^2
         for c, x in ((-2.0, 0), (-2.0, 1), (1.0, 0), (1.0, 0), (1.0, 1), (1.0, 0),
                      (2.0, 1), (1.0, 1)):
             if x == 0:  # x0 det = a11 b0 - a01 b1
-                p.append(c * a11), q.append(b0), r.append(c * a01), s.append(b1)
+                blocks.append((c * a11, b0, c * a01, b1))
             else:  # x1 det = a00 b1 - a01 b0
-                p.append(c * a00), q.append(b1), r.append(c * a01), s.append(b0)
-        matrix = np.stack(p + q + r + s)
+                blocks.append((c * a00, b1, c * a01, b0))
+        matrix = np.concatenate([np.stack(rows) for rows in zip(*blocks, strict=True)])
         self._profile_cache = (self._noise, matrix)
         return matrix
 

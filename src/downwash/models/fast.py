@@ -652,8 +652,6 @@ def _is_one(value) -> bool:
     return isinstance(value, float | int | complex) and value == 1
 
 
-
-
 class RationalSums:
     """The likelihood's Gram sums per output, from the model's rational form.
 
