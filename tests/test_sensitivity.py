@@ -425,16 +425,9 @@ def test_auto_noise_model_reaches_every_run(tmp_path, seed_priors):
     """A turbulent record: with noise_model="auto" every run uses the coloured model the
     residual asks for (recorded in its result and the report); the prior's own is white."""
     from downwash.errors import SettingsError
-    from downwash.records import read_any
     from downwash.sensitivity import markdown_report
-    from downwash.spectra import record_spectrum
 
-    path = tmp_path / "gusty.csv"
-    assert main(["simulate", "--aircraft", "seed", "--model", MODEL, "--input", "3211",
-                 "--turbulence", "light", "--seed", "4", "--out", str(path)]) == 0
-    rec = read_any(path)
-    spec = record_spectrum(rec, (0.4, 10.0))
-    model = build_model(MODEL, rec.aircraft, rec.flight, outputs=spec.output_names)
+    spec, model = _gusty(tmp_path, 4)
     used = {}
     for choice in (None, "auto"):
         settings = SamplerSettings(max_steps=600, check_every=200, seed=3, noise_model=choice)
@@ -461,15 +454,8 @@ def test_band_noise_prior_runs_as_sample_does(tmp_path, seed_priors):
     import dataclasses
 
     from downwash.posterior import sample_posterior
-    from downwash.records import read_any
-    from downwash.spectra import record_spectrum
 
-    path = tmp_path / "gusty.csv"
-    assert main(["simulate", "--aircraft", "seed", "--model", MODEL, "--input", "3211",
-                 "--turbulence", "light", "--seed", "5", "--out", str(path)]) == 0
-    rec = read_any(path)
-    spec = record_spectrum(rec, (0.4, 10.0))
-    model = build_model(MODEL, rec.aircraft, rec.flight, outputs=spec.output_names)
+    spec, model = _gusty(tmp_path, 5)
     prior = dataclasses.replace(seed_priors[WEAK], noise_model="bands")
     settings = SamplerSettings(max_steps=400, check_every=200, seed=3)
     study = run_job(PosteriorJob(label="bands", spectra=(spec,), model=model, prior=prior,
@@ -480,3 +466,16 @@ def test_band_noise_prior_runs_as_sample_does(tmp_path, seed_priors):
     for name in ("Cm_alpha", "Cm_q", "CL_alpha"):
         np.testing.assert_array_equal(study["posterior"][name].values,
                                       direct["posterior"][name].values)
+
+
+def _gusty(tmp_path, seed):
+    """A light-turbulence 3211 record of the seed aircraft: its spectrum and the model."""
+    from downwash.records import read_any
+    from downwash.spectra import record_spectrum
+
+    path = tmp_path / "gusty.csv"
+    assert main(["simulate", "--aircraft", "seed", "--model", MODEL, "--input", "3211",
+                 "--turbulence", "light", "--seed", str(seed), "--out", str(path)]) == 0
+    rec = read_any(path)
+    spec = record_spectrum(rec, (0.4, 10.0))
+    return spec, build_model(MODEL, rec.aircraft, rec.flight, outputs=spec.output_names)
