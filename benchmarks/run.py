@@ -208,13 +208,16 @@ def render(results: dict[str, dict]) -> str:
     if envs:
         e = envs[-1]
         v = e["versions"]
-        blas = "; ".join(f"{k}: {i['core']}, {i['threads']} thread(s)"
+        blas = "; ".join(f"{k}: {i['threads']} thread(s)"
                          for k, i in e["blas"].get("libraries", {}).items())
         commits = sorted({(d["environment"]["git"]["commit"][:10],
                            d["environment"]["git"]["src_dirty"]) for d in results.values()})
         dates = sorted(d["environment"]["date"] for d in results.values())
         lines += ["## Machine and versions", "",
-                  f"- CPU: {e['cpu']}, {e['cores']} cores ({e['platform']})",
+                  "- CPU(s), per benchmark in the table below (the machine is not the same "
+                  "every day: compare only figures measured on the same one): " + "; ".join(
+                      sorted({f"{_cpu(d['environment'])}, {d['environment']['cores']} cores"
+                              for d in results.values()})),
                   f"- dates: {dates[0]} to {dates[-1]}",
                   f"- python {v['python']}, numpy {v['numpy']}, scipy {v['scipy']}, "
                   f"emcee {v['emcee']}, arviz {v['arviz']} (arviz-stats {v['arviz-stats']}), "
@@ -229,13 +232,15 @@ def render(results: dict[str, dict]) -> str:
                   "start and end:", "",
                   "| benchmark | date | commit | load at start | load at end | wall [s] | "
                   "ref loop at start, end [s] |",
-                  "|---|---|---|---|---|---|---|"]
+                  "|---|---|---|---|---|---|---|---|"]
+        lines[-2] = lines[-2].rstrip() + " CPU, BLAS kernel |"
         for name, doc in results.items():
             la = doc["load_average"]
             g = doc["environment"]["git"]
             lines.append(f"| {name} | {doc['environment']['date']} | {g['commit'][:10]}"
                          f"{' (src/ modified)' if g['src_dirty'] else ''} | {la['start']} | "
-                         f"{la['end']} | {doc['benchmark_wall_s']:.1f} | {_ref(doc)} |")
+                         f"{la['end']} | {doc['benchmark_wall_s']:.1f} | {_ref(doc)} | "
+                         f"{_cpu(doc['environment'])} |")
         lines.append("")
     for name, module_name in BENCHMARKS.items():
         doc = results.get(name)
@@ -247,6 +252,12 @@ def render(results: dict[str, dict]) -> str:
     lines += render_calibration(RESULTS / "calibration.json")
     lines.append(END)
     return "\n".join(lines)
+
+
+def _cpu(env: dict) -> str:
+    """The CPU model and the OpenBLAS kernel a benchmark ran with."""
+    cores = sorted({str(i.get("core")) for i in env.get("blas", {}).get("libraries", {}).values()})
+    return f"{env.get('cpu', '?')} ({'/'.join(cores) or 'BLAS ?'})"
 
 
 def _ref(doc: dict) -> str:
