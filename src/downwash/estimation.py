@@ -72,7 +72,7 @@ from downwash.spectra.spectrum import Spectrum
 
 __all__ = ["FitResult", "best_fit", "choose_noise_model", "cluster_robust_meat", "default_start",
            "equation_error_start", "fisher_information", "fit", "information_matrix",
-           "noise_information", "prediction_jacobian", "score_vector"]
+           "noise_information", "prediction_jacobian", "prior_terms", "score_vector"]
 
 log = logging.getLogger(__name__)
 
@@ -541,7 +541,7 @@ def fit(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodModel, *,
         rows = residual_rows(np.vstack([z[None], z[None] + np.diag(h)]))
         return ((rows[1:] - rows[0]) / h[:, None]).T
 
-    prior_mean, prior_precision = _prior_terms(prior, pmap)
+    prior_mean, prior_precision = prior_terms(prior, pmap)
     residual_vector, jacobian = _penalised(residual_vector, jacobian, scale, prior_mean,
                                            prior_precision)
     cost_prev = np.inf
@@ -655,7 +655,7 @@ def cluster_robust_meat(white_jacobians: Sequence[np.ndarray],
           for j in white_jacobians]  # (nf, k, 2p)
     ws = [np.concatenate([r.real, r.imag], axis=0).T for r in white_residuals]  # (nf, 2p)
     k = xs[0].shape[1]
-    info = 2.0 * sum(np.einsum("fki,fli->kl", x, x) for x in xs)
+    info = information_matrix(white_jacobians, [np.ones(1)] * len(xs))
     if precision is not None:
         info = info + np.diag(precision)
     inv = np.linalg.pinv(info)
@@ -866,9 +866,27 @@ SAME_OPTIMUM = 0.05
 (and keeps the first start's, so that a flat ridge does not move the answer along it)."""
 
 
-def _prior_terms(prior: Mapping[str, tuple[float, float]] | None, pmap: ParameterMap
+def prior_terms(prior: Mapping[str, tuple[float, float]] | None, pmap: ParameterMap
                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Prior means and precisions per free parameter (precision 0: no prior)."""
+    """Prior means and precisions per free parameter (precision 0: no prior).
+
+    Parameters
+    ----------
+    prior : mapping or None
+        ``name -> (mean, sd)``: independent Gaussian priors on free parameters.
+    pmap : ParameterMap
+        The parameter map whose free parameters are meant.
+
+    Returns
+    -------
+    mean, precision : ndarray
+        ``(n_free,)`` each.
+
+    Raises
+    ------
+    SettingsError
+        For a prior on a parameter that is not free, or a non-finite mean or sd.
+    """
     mean, precision = np.zeros(len(pmap.free)), np.zeros(len(pmap.free))
     for name, (m, sd) in (prior or {}).items():
         if name not in pmap.free:

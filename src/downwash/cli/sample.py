@@ -31,7 +31,7 @@ from downwash.cli.common import (
 from downwash.errors import OutputExistsError, PriorFileError, SettingsError
 from downwash.models import parameter_unit
 from downwash.plots import save_figure
-from downwash.posterior.run import ROBUST_RATIO, sample_posterior
+from downwash.posterior.run import ROBUST_CHOICES, ROBUST_RATIO, sample_posterior
 from downwash.priors import load_prior
 from downwash.records import DownwashWarning
 from downwash.results import (
@@ -121,16 +121,12 @@ def cmd_sample(args) -> int:
     return 0
 
 
-COLOURED_RATIO = ROBUST_RATIO
-"""Noise-robust-to-Cramér-Rao standard-error ratio above which ``sample`` warns
-(when the likelihood was not curvature-adjusted, ``--robust off``)."""
-
-
 def _warn_coloured(summary: dict) -> None:
     """Warn when the noise-robust errors of the ML fit are well above its Cramér-Rao bounds.
 
-    Not where the run curvature-adjusted its likelihood (its posterior is as
-    wide as the sandwich): a line on stderr says so instead.
+    Above :data:`~downwash.posterior.run.ROBUST_RATIO`, as ``--robust auto``
+    adjusts. Not where the run curvature-adjusted its likelihood (its
+    posterior is as wide as the sandwich): a line on stderr says so instead.
     """
     if summary.get("likelihood_adjustment") == "curvature":
         print(f"likelihood curvature-adjusted to the noise-robust sandwich (its standard "
@@ -139,7 +135,7 @@ def _warn_coloured(summary: dict) -> None:
         return
     ratios = {n: p["crb_corrected"] / p["crb"] for n, p in summary["parameters"].items()
               if p.get("crb_corrected") and p.get("crb")}
-    if ratios and max(ratios.values()) > COLOURED_RATIO:
+    if ratios and max(ratios.values()) > ROBUST_RATIO:
         worst = max(ratios, key=ratios.get)
         warnings.warn(f"the residual of the maximum-likelihood fit is coloured or correlated "
                       f"beyond the noise model: its noise-robust standard errors are up to "
@@ -274,7 +270,7 @@ def register(sub) -> None:
                    help="auto (default): where the prior leaves the noise white and "
                         "marginalised, the noise model chosen from the maximum-likelihood "
                         "residual (white, bands or bands-correlated); or one by name")
-    s.add_argument("--robust", default="auto", choices=("auto", "on", "off"),
+    s.add_argument("--robust", default="auto", choices=ROBUST_CHOICES,
                    help="curvature-adjust the likelihood to the noise-robust sandwich: auto "
                         "(default: where the fit's noise-robust standard errors exceed 1.6 x "
                         "its Cramer-Rao bounds), on, or off")

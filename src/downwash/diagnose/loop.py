@@ -455,10 +455,15 @@ def _result(setup: _Setup, baseline: State, baseline_doc: dict, state: State, an
     setup.note(f"final: {state.model.name}" + (" + bias" if state.drift else "")
                + f" ({stop})")
     marginal = _marginal(setup, state, final_doc) if setup.marginalise else None
-    honest, prior = _honest_noise(setup, state, marginal, final_doc)
-    _robust_errors(state, final_doc)
+    ext = marginal.state if marginal is not None else state
+    honest, prior = _honest_noise(setup, state, ext, marginal, final_doc)
+    _robust_errors(final_doc)
     if setup.segment_check:
-        _segment_check(setup, state, marginal, honest, prior, final_doc)
+        _segment_check(setup, ext, honest, prior, final_doc)
+    # both forms of the final derivatives, from the final estimates and standard errors
+    final_doc["derivatives"] = derivative_forms(
+        state.model, {k: tuple(v) for k, v in final_doc["estimates"].items()
+                      if k in state.model.parameter_names})
     added = set(state.effects)
     data = {"baseline": baseline_doc, "steps": steps,
             "rejected": [v for c, v in verdicts.items() if c not in added],
@@ -496,12 +501,10 @@ def _marginal(setup: _Setup, state: State, final_doc: dict) -> Marginal:
         setup.note("final: marginalised " + ", ".join(n.effect for n in marginal.nuisance))
         final_doc["estimates"] = marginal.estimates
         final_doc["standard_errors_corrected"] = marginal.corrected
-        final_doc["derivatives"] = derivative_forms(
-            state.model, {k: tuple(v) for k, v in marginal.estimates.items()})
     return marginal
 
 
-def _honest_noise(setup: _Setup, state: State, marginal: Marginal | None,
+def _honest_noise(setup: _Setup, state: State, ext: State, marginal: Marginal | None,
                   final_doc: dict) -> tuple[FitResult, dict | None]:
     """The final answer under the honest noise model; ``final_doc`` records which.
 
@@ -512,9 +515,9 @@ def _honest_noise(setup: _Setup, state: State, marginal: Marginal | None,
     with the nuisance effects and their priors of the marginal answer; where
     a coloured model is chosen its estimates and standard errors replace the
     white ones of the model's parameters (the drifts keep theirs).
-    Returns that fit and its priors.
+    ``ext`` is the final model with its nuisance effects (``state`` without
+    marginalisation). Returns that fit and its priors.
     """
-    ext = marginal.state if marginal is not None else state
     prior = {p: v for n in (marginal.nuisance if marginal is not None else ())
              if n.effect != BIAS for p, v in n.prior.items()}
     fixed = {k: v for k, v in (setup.fixed or {}).items() if k in ext.model.parameter_names}
@@ -532,13 +535,10 @@ def _honest_noise(setup: _Setup, state: State, marginal: Marginal | None,
         if name in table and name in final_doc["estimates"]:
             final_doc["estimates"][name] = [float(v) for v in table[name]]
             final_doc["standard_errors_corrected"][name] = float(corrected[name][1])
-    final_doc["derivatives"] = derivative_forms(
-        state.model, {k: tuple(v) for k, v in final_doc["estimates"].items()
-                      if k in state.model.parameter_names})
     return honest, prior or None
 
 
-def _robust_errors(state: State, final_doc: dict) -> None:
+def _robust_errors(final_doc: dict) -> None:
     """The final standard errors become the noise-robust sandwich's (the Laplace ones are kept).
 
     ``standard_errors_corrected`` holds, for every final estimate, the sandwich
@@ -553,20 +553,16 @@ def _robust_errors(state: State, final_doc: dict) -> None:
             fisher[name] = float(se)
             final_doc["estimates"][name][1] = float(robust)
     final_doc["standard_errors_fisher"] = fisher
-    final_doc["derivatives"] = derivative_forms(
-        state.model, {k: tuple(v) for k, v in final_doc["estimates"].items()
-                      if k in state.model.parameter_names})
 
 
-def _segment_check(setup: _Setup, state: State, marginal: Marginal | None, honest: FitResult,
-                   prior: dict | None, final_doc: dict) -> None:
+def _segment_check(setup: _Setup, ext: State, honest: FitResult, prior: dict | None,
+                   final_doc: dict) -> None:
     """The repeat check inside the maneuvers (:mod:`~downwash.diagnose.segments`).
 
     Its scale factors multiply the final standard errors (both columns) of
     every parameter ``final_doc["estimates"]`` holds (drifts excepted: they are
     not in the halves' model); ``final_doc["segment_check"]`` records the check.
     """
-    ext = marginal.state if marginal is not None else state
     check = check_segments(honest, ext.records, setup.band, prior)
     final_doc["segment_check"] = check.to_json()
     if not check.checked:
@@ -582,9 +578,6 @@ def _segment_check(setup: _Setup, state: State, marginal: Marginal | None, hones
         "disagree: standard errors scaled, " + ", ".join(f"{n} x{s:.2f}"
                                                          for n, s in scaled.items())
         if scaled else "agree within their errors"))
-    final_doc["derivatives"] = derivative_forms(
-        state.model, {k: tuple(v) for k, v in final_doc["estimates"].items()
-                      if k in state.model.parameter_names})
 
 
 def _validate(setup: _Setup, baseline: State, final: State, data: dict) -> dict:

@@ -81,7 +81,6 @@ MARGINAL_P = 0.05
 """Score-test p-value below which an effect not added counts as marginal evidence."""
 
 
-
 @dataclass
 class Nuisance:
     """One nuisance effect kept in the final model, and why."""

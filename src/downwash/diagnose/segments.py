@@ -61,7 +61,7 @@ import numpy as np
 
 from downwash.diagnose.score import jacobian
 from downwash.errors import DownwashError
-from downwash.estimation import FitResult, noise_information
+from downwash.estimation import FitResult, noise_information, prior_terms, score_vector
 from downwash.likelihood import SpectrumLikelihood
 from downwash.spectra.spectrum import Spectrum, record_spectrum
 
@@ -146,11 +146,10 @@ def _one_step(spectra: Sequence[Spectrum], fit: FitResult, mean: np.ndarray,
         liks.append(lk.with_noise(lk.estimate_noise_levels(theta[None], 1e-10 * power)))
     jacs = jacobian(liks, pmap, x)
     info = noise_information(jacs, liks) + np.diag(precision)
-    g = -precision * (x - mean)
-    for lk, jac in zip(liks, jacs, strict=True):
-        wj = lk.noise_model.whiten(jac)
-        wr = lk.noise_model.whiten(lk.residuals(theta[None])[0])
-        g = g + 2.0 * np.einsum("iof,of->i", wj.conj(), wr).real
+    white_j = [lk.noise_model.whiten(j) for lk, j in zip(liks, jacs, strict=True)]
+    white_r = [lk.noise_model.whiten(lk.residuals(theta[None])[0]) for lk in liks]
+    g = score_vector(white_j, white_r, [np.ones(r.shape[0]) for r in white_r])
+    g = g - precision * (x - mean)
     if not (np.all(np.isfinite(info)) and np.all(np.isfinite(g))):
         raise ValueError("non-finite information or score")
     cov = np.linalg.pinv(info)
@@ -185,10 +184,7 @@ def segment_check(fit: FitResult, records: Sequence, band: tuple[float, float],
     except DownwashError as exc:
         return SegmentCheck(False, f"a half cannot be analysed alone: {exc}")
     pmap = fit.parameter_map
-    mean, precision = np.zeros(len(pmap.free)), np.zeros(len(pmap.free))
-    for name, (m, sd) in (prior or {}).items():
-        i = pmap.free.index(name)
-        mean[i], precision[i] = m, 1.0 / sd**2
+    mean, precision = prior_terms(prior, pmap)
     try:
         (x1, c1), (x2, c2) = (_one_step(s, fit, mean, precision) for s in sets)
     except (ValueError, np.linalg.LinAlgError) as exc:

@@ -31,7 +31,8 @@ from downwash.posterior.sampler import SamplerRun, fingerprint, run_sampler
 from downwash.priors import PriorSet
 from downwash.spectra.spectrum import Spectrum
 
-__all__ = ["ROBUST_RATIO", "PosteriorRun", "build_log_posterior", "sample_posterior"]
+__all__ = ["ROBUST_CHOICES", "ROBUST_RATIO", "PosteriorRun", "build_log_posterior",
+           "sample_posterior"]
 
 log = logging.getLogger(__name__)
 
@@ -133,6 +134,8 @@ def sample_posterior(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodM
     """
     from downwash.results import build_datatree  # results load arviz and xarray: only here
 
+    if robust not in ROBUST_CHOICES:
+        raise SettingsError(f"robust {robust!r}: use one of {', '.join(ROBUST_CHOICES)}")
     if isinstance(spectra, Spectrum):
         spectra = [spectra]
     spectra = list(spectra)
@@ -175,6 +178,9 @@ def sample_posterior(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodM
     return PosteriorRun(tree=tree, fit=fit_result, log_posterior=post, run=run)
 
 
+ROBUST_CHOICES = ("auto", "on", "off")
+"""The values of ``sample_posterior``'s ``robust`` (and ``sample --robust``)."""
+
 ROBUST_RATIO = 1.6
 """Noise-robust-to-Cramér-Rao standard-error ratio above which ``robust="auto"`` adjusts.
 
@@ -194,8 +200,6 @@ def _adjustment(fit_result: FitResult, robust: str, noise_model: str
     The fit's information is the curvature of the likelihood sampled only when
     both use the same noise model: a fit under another one adjusts nothing.
     """
-    if robust not in ("auto", "on", "off"):
-        raise SettingsError(f"robust {robust!r}: use 'auto', 'on' or 'off'")
     if getattr(fit_result, "noise_model", "white") != noise_model:
         return float("nan"), None
     cov = np.asarray(fit_result.covariance, dtype=float)
