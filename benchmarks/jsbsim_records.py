@@ -594,7 +594,8 @@ def write_cases(outdir: Path, cases=CASES, *, force: bool = True) -> dict[str, d
     return table
 
 
-COMMITTED = ("c172p-3211-none-s1", "c172p-3211-moderate-s5", "c310-3211-none-s1",
+COMMITTED = ("c172p-3211-none-s1", "c172p-3211-moderate-s5", "c172p-doublet-moderate-s6",
+             "c310-3211-none-s1",
              "c310-3211-moderate-s5")
 """The records kept in tests/data/jsbsim/ (compact: :func:`compact`)."""
 

@@ -35,7 +35,14 @@ What is checked:
   turbulence).
   The stricter check, every derivative within a few of its reported standard
   errors, fails today (benchmarks/RESULTS.md, "JSBSim records") and is marked
-  xfail for issue 11.
+  xfail for issue 11;
+* diagnose's final answer on the c172p doublet in moderate turbulence (little
+  input energy; committed 2026-12-17 for this check): its refit under the
+  coloured noise model must search beyond the white optimum's basin. From
+  there alone it stopped at a log-likelihood of 296.2 against 308.8 (Cm_q
+  +12.1 against a truth of -19.5, Cm_delta_e +0.09 against -1.34: 7.4 and
+  15.2 of its standard errors off); with fit's own starts as well, every Cm
+  lies within 0.8 of its standard errors.
 """
 
 import dataclasses
@@ -47,6 +54,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from downwash.diagnose import diagnose
 from downwash.estimation import fit
 from downwash.models import build_model
 from downwash.records import read_record
@@ -220,6 +228,18 @@ def test_fit_is_within_three_standard_errors_on_calm_records(name):
     for p in PARAMS:
         value, se = table[p]
         assert abs(value - rec.truth[p]) < 3 * se, (p, value, se, rec.truth[p])
+
+
+def test_diagnose_final_answer_is_honest_on_a_weak_turbulent_doublet():
+    """The coloured refit of diagnose's final answer starts from fit's own starts too
+    (module docstring; measured Cm misses +0.79, -0.38, +0.06 of their standard errors,
+    2.63, 7.39, 15.21 when it started from the white optimum alone)."""
+    rec = _record("c172p-doublet-moderate-s6")
+    final = diagnose([rec], model="quasi-steady").data["final"]
+    assert final["noise_model"] == "bands-correlated"
+    for p in ("Cm_alpha", "Cm_q", "Cm_delta_e"):
+        value, se = final["estimates"][p]
+        assert abs(value - rec.truth[p]) < 2 * se, (p, value, se, rec.truth[p])
 
 
 def test_generator_reproduces_a_committed_record_live():

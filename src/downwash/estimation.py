@@ -46,6 +46,8 @@ Without a given start every fit is made from two starts (the equation-error
 estimate and the model's nominal values) and the better kept: on an
 independent simulator's turbulent records of an overdamped short period the
 equation-error start alone ended 14 log-likelihood units below the optimum.
+Under ``"auto"`` the coloured refit always starts from the white optimum and
+from those two, a start given or not (diagnose's final answer gives one).
 """
 
 from __future__ import annotations
@@ -784,8 +786,14 @@ def _coherence_p_value(r: np.ndarray, per_band: int) -> float:
 def _fit_auto(spectra: list[Spectrum], model: ShortPeriodModel, **options) -> FitResult:
     """Fit white, choose the noise model from its residual, refit with it.
 
-    The refit starts from the white optimum and, when the caller gave no start,
-    also from the starts of :func:`fit`; the best is kept.
+    A start the caller gives is where the white fit begins. The refit starts
+    from the white optimum and from the starts of :func:`fit` (the
+    equation-error estimate, the nominal values), whether or not a start was
+    given; the best is kept (:func:`best_fit`: the white optimum's unless
+    another is better). Under coloured noise a weakly identified record can
+    have its best optimum outside the white optimum's basin (measured on a
+    JSBSim doublet in moderate turbulence: log-likelihood 296.2 from the white
+    optimum, 308.8 from the equation-error start).
     """
     white = fit(spectra, model, noise_model="white", **options)
     name, reason = choose_noise_model(spectra, model, white)
@@ -794,10 +802,9 @@ def _fit_auto(spectra: list[Spectrum], model: ShortPeriodModel, **options) -> Fi
         white.noise_model_reason = reason
         return white
     options = {**options, "noise_psd": None}
-    given = options.pop("start", None)
-    starts = [{n: v for n, v in white.values.items() if n in white.free}]
-    if given is None:
-        starts += _starts(spectra, model)
+    options.pop("start", None)
+    starts = [{n: v for n, v in white.values.items() if n in white.free},
+              *_starts(spectra, model)]
     result = best_fit(_fits_from(spectra, model, starts, {**options, "noise_model": name}),
                       options.get("prior"))
     result.noise_model_reason = reason
