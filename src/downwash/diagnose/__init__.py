@@ -92,7 +92,9 @@ The final answer
     says why this and not BIC model averaging); the JSON's ``marginalised``
     entry says which effects, with which priors, and keeps the conditional
     estimates. They are refitted under the honest noise model
-    (``noise_model``, default chosen from the residual); their standard
+    (``noise_model``, default chosen from the residual; a coloured model's
+    refit starts from the white answer and from fit's own starts, the best
+    kept: :func:`downwash.estimation.fit`); their standard
     errors are the noise-robust sandwich's
     (:func:`downwash.estimation.cluster_robust_meat`, prior precision in
     bread and meat; the Laplace ones are kept in
