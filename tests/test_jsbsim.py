@@ -235,11 +235,16 @@ def test_diagnose_final_answer_is_honest_on_a_weak_turbulent_doublet():
     (module docstring; measured Cm misses +0.79, -0.38, +0.06 of their standard errors,
     2.63, 7.39, 15.21 when it started from the white optimum alone)."""
     rec = _record("c172p-doublet-moderate-s6")
-    final = diagnose([rec], model="quasi-steady").data["final"]
+    data = diagnose([rec], model="quasi-steady").data
+    final = data["final"]
     assert final["noise_model"] == "bands-correlated"
     for p in ("Cm_alpha", "Cm_q", "Cm_delta_e"):
         value, se = final["estimates"][p]
         assert abs(value - rec.truth[p]) < 2 * se, (p, value, se, rec.truth[p])
+    # the nuisance values reported are those of the final answer's refit (time delay
+    # -5 ms; the white marginal optimum's 148 ms before)
+    delay = next(e for e in data["marginalised"]["effects"] if e["effect"] == "time-delay")
+    assert abs(delay["parameters"]["time_delay"][0]) < 0.03
 
 
 def test_generator_reproduces_a_committed_record_live():

@@ -516,7 +516,9 @@ def _honest_noise(setup: _Setup, state: State, ext: State, marginal: Marginal | 
     a coloured model is chosen its estimates and standard errors replace the
     white ones of the model's parameters (the drifts keep theirs).
     ``ext`` is the final model with its nuisance effects (``state`` without
-    marginalisation). Returns that fit and its priors.
+    marginalisation). Returns that fit and its priors. The nuisance
+    effects' estimates (``marginal.nuisance_estimates``, the JSON's
+    ``marginalised`` entry) become the refit's too, drifts excepted.
     """
     prior = {p: v for n in (marginal.nuisance if marginal is not None else ())
              if n.effect != BIAS for p, v in n.prior.items()}
@@ -535,6 +537,10 @@ def _honest_noise(setup: _Setup, state: State, ext: State, marginal: Marginal | 
         if name in table and name in final_doc["estimates"]:
             final_doc["estimates"][name] = [float(v) for v in table[name]]
             final_doc["standard_errors_corrected"][name] = float(corrected[name][1])
+    if marginal is not None:  # the nuisance values behind the final answer are the refit's
+        for name in marginal.nuisance_estimates:
+            if name in table:
+                marginal.nuisance_estimates[name] = [float(v) for v in table[name]]
     return honest, prior or None
 
 
