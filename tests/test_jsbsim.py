@@ -2,7 +2,8 @@
 
 benchmarks/jsbsim_records.py flew them (Cessna 172P and Cessna 310, 3-2-1-1 on
 the elevator, realistic noise on alpha, q, az and the elevator, one calm and one
-in moderate Milspec Dryden turbulence each) and wrote the two-state truth
+in moderate Milspec Dryden turbulence each, and a c172p doublet in moderate
+turbulence) and wrote the two-state truth
 (alpha-dot folded in) three ways: from its own reading of the aircraft's XML
 tables, from JSBSim's linearisation, and from JSBSim's own pitching moment and
 forces over the maneuver flown calm and noise-free (regenerated on 2026-12-17
