@@ -65,7 +65,7 @@ def block_meat(width: int):
     return meat_of
 
 
-def summary(found: dict, names) -> dict:
+def summary(found: dict) -> dict:
     """RMS miss and count within 2 per group of derivatives and subset of records."""
     subsets = {"all": list(found), "without_" + OUTLIER: [n for n in found if n != OUTLIER],
                "calm": [n for n in found if "-none-" in n]}
@@ -99,7 +99,7 @@ def main(argv=None) -> int:
                 record = read_record(args.records / f"{name}.csv")
                 final = diagnose([record], model="quasi-steady").data["final"]
                 found[name] = misses(final["estimates"], record.truth)
-            doc["widths"][str(width)] = {"summary": summary(found, truths), "misses": found}
+            doc["widths"][str(width)] = {"summary": summary(found), "misses": found}
             print(f"width {width}:", "; ".join(
                 f"{k} RMS {v['rms']:.2f}, {v['within_2']}/{v['n']}"
                 for k, v in doc["widths"][str(width)]["summary"].items()), flush=True)

@@ -595,8 +595,7 @@ def write_cases(outdir: Path, cases=CASES, *, force: bool = True) -> dict[str, d
 
 
 COMMITTED = ("c172p-3211-none-s1", "c172p-3211-moderate-s5", "c172p-doublet-moderate-s6",
-             "c310-3211-none-s1",
-             "c310-3211-moderate-s5")
+             "c310-3211-none-s1", "c310-3211-moderate-s5")
 """The records kept in tests/data/jsbsim/ (compact: :func:`compact`)."""
 
 RESOLUTION = {"elevator": 1e-6, "alpha": 1e-6, "q": 1e-6, "az": 1e-4}

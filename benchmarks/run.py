@@ -231,9 +231,8 @@ def render(results: dict[str, dict]) -> str:
                   "", "Per benchmark: date, downwash commit, load average (1, 5, 15 min) at its "
                   "start and end:", "",
                   "| benchmark | date | commit | load at start | load at end | wall [s] | "
-                  "ref loop at start, end [s] |",
+                  "ref loop at start, end [s] | CPU, BLAS kernel |",
                   "|---|---|---|---|---|---|---|---|"]
-        lines[-2] = lines[-2].rstrip() + " CPU, BLAS kernel |"
         for name, doc in results.items():
             la = doc["load_average"]
             g = doc["environment"]["git"]
