@@ -78,7 +78,7 @@ def run(argv: list[str]) -> dict:
 
 def design(work: Path, name: str, common: list[str], family: str, extra=()) -> dict:
     path = work / f"{name}.csv"
-    data = run(["design", *common, "--family", family, "--out", str(path), "--force",
+    data = run(["design", *common, "--family", family, "--out", str(path), "--overwrite",
                 "--json", *extra])
     data["path"] = str(path)
     return data
@@ -124,7 +124,7 @@ def fly_simulated(work: Path, stem: str, input_path: Path, model: str, seeds, ex
         rec = work / f"{stem}-s{s}.csv"
         run(["simulate", "--aircraft", "seed", "--model", model, "--input", str(input_path),
              "--duration", f"{duration:g}", "--noise", "realistic", "--seed", str(s),
-             "--out", str(rec), "--force", *extra])
+             "--out", str(rec), "--overwrite", *extra])
         fits.append(run(["fit", str(rec), "--model", model, "--json"]))
     return fits
 
@@ -133,10 +133,10 @@ def seed_case(work: Path, seeds, draws: int) -> dict:
     print("[seed] prior and designs", flush=True)
     prior = work / "seed-prior.toml"
     run(["prior", "--aircraft", "seed", "--model", "unsteady-downwash", "--out", str(prior),
-         "--force"])
+         "--overwrite"])
     common = ["--aircraft", "seed", "--model", "unsteady-downwash", "--prior", str(prior),
-              "--duration", "20", "--amplitude", "2", "--target", "Cm_q,downwash_product",
-              "--draws", str(draws)]
+              "--duration", "20", "--amplitude-deg", "2", "--target", "Cm_q,downwash_product",
+              "--prior-draws", str(draws)]
     targets = ("Cm_q", "downwash_product")
     return flown_case(work, "seed", common, targets, dict(SEED_TRUTH), prior,
                       lambda stem, path: fly_simulated(work, stem, path, "unsteady-downwash",
@@ -214,7 +214,7 @@ def c172p_case(work: Path, seeds, draws: int) -> dict:
         encoding="utf-8")
     prior = work / "c172p-prior.toml"
     run(["prior", "--aircraft", str(sidecar), "--model", "quasi-steady", "--out", str(prior),
-         "--force"])
+         "--overwrite"])
     flown_cache: dict[str, dict[str, np.ndarray]] = {}
 
     def fly(stem: str, path: Path) -> list[dict]:
@@ -239,8 +239,8 @@ def c172p_case(work: Path, seeds, draws: int) -> dict:
         return fits
 
     common = ["--aircraft", str(sidecar), "--model", "quasi-steady", "--prior", str(prior),
-              "--duration", "20", "--amplitude", f"{amplitude:g}", "--target",
-              "Cm_alpha,Cm_q", "--draws", str(draws)]
+              "--duration", "20", "--amplitude-deg", f"{amplitude:g}", "--target",
+              "Cm_alpha,Cm_q", "--prior-draws", str(draws)]
     targets = ("Cm_alpha", "Cm_q")
     case = {"prior": flown_case(work, "c172p", common, targets, truth, prior, fly,
                                 (None, (aircraft, condition)), "quasi-steady")}
@@ -265,10 +265,10 @@ def separation_case(work: Path, seeds, draws: int) -> dict:
     """Cm_q and downwash_product with the data system's nuisances marginalised; Cm_alpha_dot."""
     model = "unsteady-downwash+time-delay+alpha-vane-offset"
     prior = work / "sep-prior.toml"
-    run(["prior", "--aircraft", "seed", "--model", model, "--out", str(prior), "--force"])
+    run(["prior", "--aircraft", "seed", "--model", model, "--out", str(prior), "--overwrite"])
     pilot = work / "sep-pilot.csv"
     run(["simulate", "--model", model, "--input", "3211", "--duration", "20", "--seed", "99",
-         "--out", str(pilot), "--force"])
+         "--out", str(pilot), "--overwrite"])
     pilot_fit = run(["fit", str(pilot), "--model", model, "--json"])
     estimate = work / "sep-pilot-fit.json"
     estimate.write_text(json.dumps(pilot_fit), encoding="utf-8")
@@ -282,7 +282,7 @@ def separation_case(work: Path, seeds, draws: int) -> dict:
             stem = f"sep-{label}-{family}"
             t0 = time.perf_counter()
             d = design(work, stem, ["--aircraft", "seed", "--model", model, "--prior",
-                                    str(prior), "--duration", "20", "--amplitude", "2",
+                                    str(prior), "--duration", "20", "--amplitude-deg", "2",
                                     "--target", ",".join(targets), "--nuisance", nuisance,
                                     "--draws", str(draws), "--max-correlation", "0.9",
                                     "--max-duration", "60", *extra], family)
@@ -308,7 +308,7 @@ def separation_case(work: Path, seeds, draws: int) -> dict:
             case["designs"][f"{label} {family}"] = entry
     adot_prior = work / "adot-prior.toml"
     run(["prior", "--aircraft", "seed", "--model", "quasi-steady+alpha-dot", "--out",
-         str(adot_prior), "--force"])
+         str(adot_prior), "--overwrite"])
     d = design(work, "adot", ["--aircraft", "seed", "--model", "quasi-steady+alpha-dot",
                               "--prior", str(adot_prior), "--duration", "20", "--amplitude",
                               "2", "--target", "Cm_q,Cm_alpha_dot", "--draws", str(draws),

@@ -298,7 +298,7 @@ def test_every_fitting_command_refuses_a_mislabelled_q(mislabelled, tmp_path, ca
              "sample": ["--model", "quasi-steady", "--prior", "seed-quasi-steady",
                         "--out", str(tmp_path / "r.nc")],
              "diagnose": ["--model", "quasi-steady"],
-             "sensitivity": ["--model", "quasi-steady", "--priors", "seed-quasi-steady",
+             "sensitivity": ["--model", "quasi-steady", "--prior", "seed-quasi-steady",
                              "--out", str(tmp_path / "s")]}[command]
     code = main([command, path, *extra])
     err = capsys.readouterr().err

@@ -104,7 +104,7 @@ def test_simulate_refuses_to_overwrite_then_force_works(tmp_path, capsys):
     rc, _, err = run(capsys, "simulate", "--seed", "2", "--out", out)
     assert_one_line_error(rc, err, out)
     assert out.read_bytes() == before, "refused, yet the file changed"
-    rc, stdout, err = run(capsys, "simulate", "--seed", "2", "--out", out, "--force")
+    rc, stdout, err = run(capsys, "simulate", "--seed", "2", "--out", out, "--overwrite")
     assert rc == 0, err
     assert str(out) in stdout
     assert out.read_bytes() != before
@@ -286,7 +286,7 @@ def test_demo_writes_report_and_refuses_to_overwrite(tmp_path, capsys):
     assert_one_line_error(rc, err, out)
     assert (out / "marker").exists(), "refused, yet the folder changed"
 
-    rc, _, err = run(capsys, "demo", "--out", out, "--quick", "--quiet", "--force")
+    rc, _, err = run(capsys, "demo", "--out", out, "--quick", "--quiet", "--overwrite")
     assert rc == 0, err
     assert (out / "report.md").is_file() and not (out / "marker").exists()
 
@@ -295,7 +295,7 @@ def test_demo_force_never_replaces_a_foreign_folder(tmp_path, capsys):
     out = tmp_path / "my-data"
     out.mkdir()
     (out / "precious.csv").write_text("1,2,3\n")
-    rc, _, err = run(capsys, "demo", "--out", out, "--quick", "--quiet", "--force")
+    rc, _, err = run(capsys, "demo", "--out", out, "--quick", "--quiet", "--overwrite")
     assert_one_line_error(rc, err, out)
     assert (out / "precious.csv").read_text() == "1,2,3\n"
 

@@ -22,6 +22,7 @@ import io
 import itertools
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -668,7 +669,7 @@ def test_reproduce_and_demo_user_errors(bench, capsys):
     only_error_line(rc, err, "--seed", "many")
     blocker = bench.dir / "demo-is-a-file"
     blocker.write_text("precious\n")
-    for extra in ([], ["--force"]):
+    for extra in ([], ["--overwrite"]):
         rc, _, err = run(capsys, "demo", "--out", blocker, "--quick", "--quiet", *extra)
         only_error_line(rc, err, blocker, command="demo")
         assert blocker.read_text() == "precious\n"
@@ -699,7 +700,7 @@ def test_sample_never_writes_over_an_input(bench, capsys):
 @pytest.mark.parametrize("command", ["corner", "bode"])
 def test_plot_never_writes_over_its_result(bench, capsys, command):
     before = bench.run_nc.read_bytes()
-    for extra in ([], ["--force"]):
+    for extra in ([], ["--overwrite"]):
         rc, _, err = run(capsys, command, bench.run_nc, "-o", bench.run_nc, *extra)
         only_error_line(rc, err, bench.run_nc, "refusing to write over an input file")
     assert bench.run_nc.read_bytes() == before
@@ -711,7 +712,7 @@ def test_corner_refuses_to_overwrite_then_force_replaces(bench, capsys):
     rc, _, err = run(capsys, "corner", bench.run_nc, "-o", out)
     only_error_line(rc, err, out, "exists", command="corner")
     assert out.read_bytes() == b"old figure"
-    rc, _, err = run(capsys, "corner", bench.run_nc, "-o", out, "--force")
+    rc, _, err = run(capsys, "corner", bench.run_nc, "-o", out, "--overwrite")
     assert rc == 0, err
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -730,7 +731,7 @@ def test_simulate_never_writes_over_its_aircraft_or_input_file(bench, capsys, wh
         extra = ["--input", source]
         out = source
     before = source.read_text()
-    for force in ([], ["--force"]):
+    for force in ([], ["--overwrite"]):
         rc, _, err = run(capsys, "simulate", "--out", out, *extra, *force)
         only_error_line(rc, err, "refusing to write over an input file", command="simulate")
         assert source.read_text() == before
@@ -804,9 +805,9 @@ def test_figure_write_is_atomic(bench, capsys, monkeypatch):
     only_error_line(rc, err, "No space left on device", command="corner")
     assert not out.exists()
     out.write_bytes(b"the old figure")
-    rc, _, err = run(capsys, "bode", bench.run_nc, "-o", out, "--force", "--draws", "5")
+    rc, _, err = run(capsys, "bode", bench.run_nc, "-o", out, "--overwrite", "--draws", "5")
     only_error_line(rc, err, "No space left on device", command="bode")
-    assert out.read_bytes() == b"the old figure", "--force replaced the old file before success"
+    assert out.read_bytes() == b"the old figure", "--overwrite replaced the old file before success"
     assert not [p for p in _leftovers(bench.dir) if p.startswith(f".{out.name}")]
 
 
@@ -946,13 +947,13 @@ RECORD_KINDS = ["good", "good", "good", "missing", "empty", "nan-ends", "degrees
 FIT_OPTIONS = {"--fix": FIX, "--tie": None, "--band": 2, "--drop-nan": None, "--json": None,
                "--aircraft": ["seed", "AIRCRAFT-MISSING", "AIRCRAFT-BAD"]}
 SIM_OPTIONS = {"--model": MODELS, "--input": ["doublet", "3211", "multisine", "bogus"],
-               "--amplitude": ["2", "0", "-3", "nan", "1e300", "x"],
+               "--amplitude-deg": ["2", "0", "-3", "nan", "1e300", "x"],
                "--noise": ["realistic", "none", "alpha=0.01", "alpha=-1", "beta=1", "q=x", ""],
                "--seed": ["0", "7", "-1", "x", "99999999999999999999"],
                "--duration": ["20", "3", "0.5", "0", "-1", "nan", "inf", "1e12"],
                "--dt": ["0.02", "0.05", "0", "-0.02", "nan", "1e-12", "5"],
                "--outputs": ["alpha,q,az", "q", "alpha,q", "beta", "", "q,q"],
-               "--set": FIX, "--force": None,
+               "--set": FIX, "--overwrite": None,
                "--aircraft": ["seed", "AIRCRAFT-MISSING", "AIRCRAFT-BAD"]}
 OUTS = ["FRESH.csv"] * 6 + ["FRESH.txt", "EXISTING.csv", "UNDER-A-FILE.csv"]
 # Mostly nearly valid command lines (the required arguments present), so that most
@@ -1064,3 +1065,37 @@ def test_library_messages_gain_their_flags_on_the_command_line():
     assert "--" not in str(info.value)  # the library names its parameter, not a flag
     assert common.with_flags(str(info.value)).startswith("--noise 'q=x': ")
     assert common.with_flags("a.csv: bad cell") == "a.csv: bad cell"
+
+
+RENAMED = [  # command, required arguments, old spelling, new spelling, value (None: a switch)
+    ("design", ["--prior", "p.toml"], "--amplitude", "--amplitude-deg", "3"),
+    ("design", ["--prior", "p.toml"], "--draws", "--prior-draws", "7"),
+    ("design", ["--prior", "p.toml"], "--force", "--overwrite", None),
+    ("simulate", ["--out", "r.csv"], "--amplitude", "--amplitude-deg", "3"),
+    ("diagnose", ["r.csv"], "--max-steps", "--max-effects", "2"),
+    ("sensitivity", ["r.csv", "--out", "s"], "--priors", "--prior", "a.toml"),
+    ("prior", [], "--force", "--overwrite", None),
+    ("demo", [], "--force", "--overwrite", None),
+]
+
+
+@pytest.mark.parametrize(("command", "required", "old", "new", "value"), RENAMED,
+                         ids=[f"{c}{o}" for c, _, o, _, _ in RENAMED])
+def test_an_earlier_spelling_does_what_the_new_one_does_and_says_so(command, required, old,
+                                                                    new, value, capsys):
+    parser = build_parser()
+    tail = [] if value is None else [value]
+    with_new = parser.parse_args([command, *required, new, *tail])
+    assert capsys.readouterr().err == ""
+    with_old = parser.parse_args([command, *required, old, *tail])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert vars(with_old) == vars(with_new)
+    assert len(err) == 1 and old in err[0] and f"use {new}" in err[0], err
+    help_text = subparsers()[command].format_help()
+    assert not re.search(re.escape(old) + r"(?![\w-])", help_text), "the old spelling is shown"
+
+
+def test_the_earlier_spelling_of_repeated_priors_still_takes_several():
+    args = build_parser().parse_args(["sensitivity", "r.csv", "--out", "s", "--prior", "a.toml",
+                                      "--priors", "b.toml", "c.toml"])
+    assert args.priors == ["a.toml", "b.toml", "c.toml"]

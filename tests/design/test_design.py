@@ -215,8 +215,8 @@ def test_score_at_one_aircraft_is_a_prediction(seed_problem, seed_design):
 def test_cli_json_and_the_file_simulate_reads(tmp_path, capsys):
     out = tmp_path / "input.csv"
     code = main(["design", "--aircraft", "seed", "--model", "unsteady-downwash", "--prior",
-                 "seed-weak", "--duration", "12", "--amplitude", "2", "--target",
-                 "Cm_q,downwash_product", "--family", "multisine", "--draws", "4",
+                 "seed-weak", "--duration", "12", "--amplitude-deg", "2", "--target",
+                 "Cm_q,downwash_product", "--family", "multisine", "--prior-draws", "4",
                  "--out", str(out), "--json"])
     assert code == 0
     data = json.loads(capsys.readouterr().out)
@@ -231,7 +231,7 @@ def test_cli_json_and_the_file_simulate_reads(tmp_path, capsys):
     assert data["amplitude_rad"] <= AMPLITUDE * (1 + 1e-12)
     flight = tmp_path / "flight.csv"
     assert main(["simulate", "--input", str(out), "--out", str(flight)]) == 0
-    assert main(["design", "--prior", "seed-weak", "--duration", "12", "--draws", "4",
+    assert main(["design", "--prior", "seed-weak", "--duration", "12", "--prior-draws", "4",
                  "--out", str(out)]) == 2  # exists: not replaced without --force
     assert "exists" in capsys.readouterr().err
 
@@ -239,11 +239,11 @@ def test_cli_json_and_the_file_simulate_reads(tmp_path, capsys):
 def test_cli_errors_are_one_line(tmp_path, capsys):
     out = str(tmp_path / "input.csv")
     assert main(["design", "--prior", "seed-weak", "--target", "CL_nonsense",
-                 "--draws", "4", "--out", out]) == 2
+                 "--prior-draws", "4", "--out", out]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("downwash design: error:") and "\n" not in err
-    assert main(["design", "--prior", "seed-weak", "--amplitude", "-1", "--out", out]) == 2
-    assert "--amplitude" in capsys.readouterr().err
+    assert main(["design", "--prior", "seed-weak", "--amplitude-deg", "-1", "--out", out]) == 2
+    assert "--amplitude-deg" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(("amplitude", "says"), [
@@ -253,8 +253,8 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
 def test_implausible_amplitudes_are_refused(tmp_path, capsys, amplitude, says):
     out = tmp_path / "input.csv"
     assert main(["design", "--aircraft", "totter", "--model", "quasi-steady", "--prior",
-                 "totter-quasi-steady", "--duration", "8", "--amplitude", amplitude,
-                 "--draws", "4", "--out", str(out)]) == 2
+                 "totter-quasi-steady", "--duration", "8", "--amplitude-deg", amplitude,
+                 "--prior-draws", "4", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
     assert says in err and "\n" not in err
     assert not out.exists()
@@ -272,7 +272,7 @@ def test_cli_designs_for_the_shipped_aircraft(tmp_path, capsys, aircraft, model,
         capsys.readouterr()
     out = tmp_path / "input.csv"
     assert main(["design", "--aircraft", aircraft, "--model", model, "--prior", prior,
-                 "--duration", "12", "--draws", "4", "--out", str(out), "--json"]) == 0
+                 "--duration", "12", "--prior-draws", "4", "--out", str(out), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     designed, baseline = data["expected_sd"]["designed"], data["expected_sd"]["3211"]
     assert all(designed[t] < baseline[t] for t in data["targets"])
@@ -284,7 +284,7 @@ def test_cli_designs_for_the_shipped_aircraft(tmp_path, capsys, aircraft, model,
 def test_cli_table_has_units_and_fits(tmp_path, capsys):
     out = tmp_path / "input.csv"
     assert main(["design", "--aircraft", "totter", "--model", "quasi-steady", "--prior",
-                 "totter-quasi-steady", "--duration", "12", "--draws", "4",
+                 "totter-quasi-steady", "--duration", "12", "--prior-draws", "4",
                  "--out", str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
     header = next(line for line in lines if line.lstrip().startswith("unit"))

@@ -43,6 +43,11 @@ SHORT = ["--steps", "1500", "--check-every", "250", "--seed", "3", "--band", "0.
 SETTINGS = SamplerSettings(max_steps=1500, check_every=250, seed=3)
 
 
+
+def prior_flags(*priors) -> list:
+    """``--prior P`` once per prior."""
+    return [arg for prior in priors for arg in ("--prior", prior)]
+
 def run(capsys, *argv):
     """Run the CLI in-process; argparse's own errors (SystemExit) count as exit statuses."""
     try:
@@ -88,8 +93,8 @@ def records(tmp_path_factory):
 @pytest.fixture(scope="module")
 def local_run(records, tmp_path_factory):
     out = tmp_path_factory.mktemp("sens-local") / "study"
-    data = run_cli("sensitivity", records[0], "--model", MODEL, "--priors", WEAK, GEOMETRY,
-                   FIXED, "--out", out, "--jobs", "2", "--json", "--plots", *SHORT)
+    data = run_cli("sensitivity", records[0], "--model", MODEL, *prior_flags(WEAK, GEOMETRY, FIXED),
+                   "--out", out, "--jobs", "2", "--json", "--plots", *SHORT)
     return data, out
 
 
@@ -99,9 +104,9 @@ def dask_run(records, tmp_path_factory):
     out = tmp_path_factory.mktemp("sens-dask") / "study"
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
                                   dashboard_address=None) as cluster:
-        data = run_cli("sensitivity", records[0], "--model", MODEL, "--priors", WEAK,
-                       GEOMETRY, FIXED, "--out", out, "--scheduler", cluster.scheduler_address,
-                       "--json", *SHORT)
+        data = run_cli("sensitivity", records[0], "--model", MODEL,
+                       *prior_flags(WEAK, GEOMETRY, FIXED), "--out", out,
+                       "--scheduler", cluster.scheduler_address, "--json", *SHORT)
     return data, out
 
 
@@ -304,7 +309,7 @@ def test_api_runs_inline_and_reports_paths(records, seed_priors):
 # -------------------------------------------------------------------- the sweep
 def test_sweep_over_records(records, tmp_path, capsys):
     out = tmp_path / "sweep"
-    rc, text, err = run(capsys, "sensitivity", *records, "--model", MODEL, "--priors", WEAK,
+    rc, text, err = run(capsys, "sensitivity", *records, "--model", MODEL, "--prior", WEAK,
                         "--per-record", "--out", out, "--jobs", "2", "--json", *SHORT)
     assert rc == 0, err
     data = json.loads(text)
@@ -330,39 +335,39 @@ def test_no_priors_is_a_one_line_error(records, tmp_path, capsys):
     rc, _, err = run(capsys, "sensitivity", records[0], "--model", MODEL, "--out", tmp_path / "x")
     assert_one_line_error(rc, err, "--prior")
     rc, _, err = run(capsys, "sensitivity", records[0], "--model", MODEL, "--out",
-                     tmp_path / "x", "--priors")
+                     tmp_path / "x", "--prior")
     assert_one_line_error(rc, err, "--prior")
 
 
 def test_prior_for_another_model_is_a_one_line_error(records, tmp_path, capsys):
     other = PRIORS / "seed-quasi-steady.toml"
-    rc, _, err = run(capsys, "sensitivity", records[0], "--model", MODEL, "--priors", WEAK,
-                     other, "--out", tmp_path / "x", *SHORT)
+    rc, _, err = run(capsys, "sensitivity", records[0], "--model", MODEL, *prior_flags(WEAK, other),
+                     "--out", tmp_path / "x", *SHORT)
     assert_one_line_error(rc, err, "seed-quasi-steady.toml", "quasi-steady")
     assert not (tmp_path / "x").exists()
 
 
 def test_other_settings_errors(records, tmp_path, capsys):
-    rc, _, err = run(capsys, "sensitivity", *records, "--model", MODEL, "--priors", WEAK,
-                     GEOMETRY, "--per-record", "--out", tmp_path / "x")
+    rc, _, err = run(capsys, "sensitivity", *records, "--model", MODEL, *prior_flags(WEAK,
+                     GEOMETRY), "--per-record", "--out", tmp_path / "x")
     assert_one_line_error(rc, err, "--per-record")
-    rc, _, err = run(capsys, "sensitivity", records[0], "--model", MODEL, "--priors", WEAK,
-                     WEAK, "--out", tmp_path / "x")
+    rc, _, err = run(capsys, "sensitivity", records[0], "--model", MODEL, *prior_flags(WEAK, WEAK),
+                     "--out", tmp_path / "x")
     assert_one_line_error(rc, err, "twice")
-    rc, _, err = run(capsys, "sensitivity", records[0], "--model", MODEL, "--priors", WEAK,
-                     "--jobs", "2", "--scheduler", "tcp://127.0.0.1:1", "--out", tmp_path / "x")
+    rc, _, err = run(capsys, "sensitivity", records[0], "--model", MODEL, "--prior", WEAK, "--jobs",
+                     "2", "--scheduler", "tcp://127.0.0.1:1", "--out", tmp_path / "x")
     assert_one_line_error(rc, err, "--scheduler")
     (tmp_path / "taken").mkdir()
     (tmp_path / "taken" / "keep.txt").write_text("mine")
-    rc, _, err = run(capsys, "sensitivity", records[0], "--model", MODEL, "--priors", WEAK,
-                     "--out", tmp_path / "taken", "--overwrite")
+    rc, _, err = run(capsys, "sensitivity", records[0], "--model", MODEL, "--prior", WEAK, "--out",
+                     tmp_path / "taken", "--overwrite")
     assert_one_line_error(rc, err, "not a sensitivity folder")
     assert (tmp_path / "taken" / "keep.txt").read_text() == "mine"
 
 
 def test_missing_dask_names_the_extra(records, tmp_path, capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "dask.distributed", None)
-    rc, _, err = run(capsys, "sensitivity", records[0], "--model", MODEL, "--priors", WEAK,
+    rc, _, err = run(capsys, "sensitivity", records[0], "--model", MODEL, "--prior", WEAK,
                      "--scheduler", "tcp://127.0.0.1:8786", "--out", tmp_path / "x", *SHORT)
     assert_one_line_error(rc, err, "downwash[dask]")
 
@@ -377,7 +382,7 @@ def test_killed_study_resumes_with_its_finished_runs(records, tmp_path):
 
     def cmd(out, *extra):
         return [sys.executable, "-m", "downwash.cli", "sensitivity", records[0], "--model",
-                MODEL, "--priors", WEAK, FIXED, GEOMETRY, "--out", str(out), "--jobs", "1",
+                MODEL, *prior_flags(WEAK, FIXED, GEOMETRY), "--out", str(out), "--jobs", "1",
                 "--no-reweight", *map(str, SHORT[:-1]), *extra]
 
     whole = tmp_path / "whole"

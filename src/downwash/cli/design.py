@@ -16,7 +16,6 @@ user brings, side by side, without designing.
 
 from __future__ import annotations
 
-import argparse
 import math
 import shlex
 from pathlib import Path
@@ -31,6 +30,7 @@ from downwash.cli.common import (
     add_model_option,
     add_out_option,
     add_overwrite_option,
+    add_renamed_option,
     aircraft_spec,
     format_table,
     number,
@@ -240,8 +240,7 @@ def add_design_parser(subparsers) -> None:
     d.add_argument("--amplitude-deg", type=float, default=2.0, metavar="DEG",
                    help="largest elevator deflection [deg] (default 2); at most the "
                    "aircraft's elevator travel")
-    d.add_argument("--amplitude", dest="amplitude_deg", type=float,
-                   help=argparse.SUPPRESS)  # the earlier spelling (degrees), kept for scripts
+    add_renamed_option(d, "--amplitude", "--amplitude-deg", dest="amplitude_deg", type=float)
     d.add_argument("--target", metavar="NAMES",
                    help="comma-separated parameters to determine (default Cm_q and "
                         "downwash_product, those the prior leaves free)")
@@ -276,8 +275,7 @@ def add_design_parser(subparsers) -> None:
                    help=f"comma-separated measured outputs (default {OUTPUTS_TEXT})")
     d.add_argument("--prior-draws", type=int, default=48, metavar="N",
                    help="plausible aircraft (prior draws) the design averages over (default 48)")
-    d.add_argument("--draws", dest="prior_draws", type=int,
-                   help=argparse.SUPPRESS)  # the earlier spelling, kept for scripts
+    add_renamed_option(d, "--draws", "--prior-draws", dest="prior_draws", type=int)
     d.add_argument("--seed", type=seed_type, default=0, help="seed of the prior draws "
                    "(default 0)")
     add_out_option(d, "INPUT.csv: the input, for simulate --input (not with --compare)")

@@ -6,7 +6,6 @@ of the final estimates across them (:func:`downwash.diagnose.diagnose_each`).
 
 from __future__ import annotations
 
-import argparse
 import sys
 import textwrap
 from pathlib import Path
@@ -24,6 +23,7 @@ from downwash.cli.common import (
     add_model_option,
     add_out_option,
     add_overwrite_option,
+    add_renamed_option,
     aircraft_for,
     load_records,
     parse_fix,
@@ -350,8 +350,7 @@ def add_diagnose_parser(subparsers) -> None:
                    help="hold a parameter at a value in every fit")
     d.add_argument("--max-effects", type=int, default=4,
                    help="most effects the loop adds (default 4)")
-    d.add_argument("--max-steps", dest="max_effects", type=int,
-                   help=argparse.SUPPRESS)  # the earlier spelling, kept for scripts
+    add_renamed_option(d, "--max-steps", "--max-effects", dest="max_effects", type=int)
     d.add_argument("--noise-model", default="auto",
                    choices=NOISE_MODEL_CHOICES,
                    help="noise model of the final answer: auto (default: chosen from the final "

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import sys
 from collections.abc import Sequence
 
 from downwash.aircraft import builtin_names
@@ -32,6 +33,7 @@ __all__ = [
     "OUTPUTS_TEXT",
     "RECORD_HELP",
     "add_aircraft_option",
+    "add_renamed_option",
     "add_band_options",
     "add_model_option",
     "add_out_option",
@@ -124,6 +126,49 @@ def add_out_option(parser: argparse.ArgumentParser, help: str, *, required: bool
                         help=help)
 
 
+class _RenamedOption(argparse.Action):
+    """An option's earlier spelling: does what the new one does, and says so on stderr."""
+
+    def __init__(self, option_strings, dest, *, new: str, flag: bool = False, **kwargs):
+        if flag:
+            kwargs["nargs"] = 0
+        self.new = new
+        self.flag = flag
+        super().__init__(option_strings, dest, help=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"{parser.prog}: {option_string} is the earlier spelling of {self.new}; "
+              f"use {self.new} (the old one will go)", file=sys.stderr)
+        if self.flag:
+            values = True
+        elif self.nargs == "+":
+            values = (getattr(namespace, self.dest, None) or []) + list(values)
+        setattr(namespace, self.dest, values)
+
+
+def add_renamed_option(parser: argparse.ArgumentParser, old: str, new: str, *,
+                       dest: str, flag: bool = False, **kwargs) -> None:
+    """Accept an option's earlier spelling ``old`` for ``new``, with a one-line note.
+
+    The old spelling is hidden from ``--help``; using it prints, on stderr,
+    that it is the earlier spelling of ``new``, and then does what ``new``
+    does, so that scripts keep working and their authors learn the new name.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+    old, new : str
+        The earlier and the current spelling (``"--max-steps"``, ``"--max-effects"``).
+    dest : str
+        The destination ``new`` stores into.
+    flag : bool
+        A switch (``store_true``) rather than an option with a value.
+    **kwargs
+        Passed on to :meth:`argparse.ArgumentParser.add_argument` (``type``, ``nargs``).
+    """
+    parser.add_argument(old, dest=dest, action=_RenamedOption, new=new, flag=flag, **kwargs)
+
+
 def add_overwrite_option(parser: argparse.ArgumentParser, what: str, *,
                          force_alias: bool = False, group=None) -> None:
     """Add ``--overwrite`` (replace existing outputs).
@@ -142,8 +187,7 @@ def add_overwrite_option(parser: argparse.ArgumentParser, what: str, *,
     target = parser if group is None else group
     target.add_argument("--overwrite", action="store_true", help=f"replace {what}")
     if force_alias:
-        parser.add_argument("--force", dest="overwrite", action="store_true",
-                            help=argparse.SUPPRESS)
+        add_renamed_option(parser, "--force", "--overwrite", dest="overwrite", flag=True)
 
 
 def add_outputs_option(parser: argparse.ArgumentParser) -> None:

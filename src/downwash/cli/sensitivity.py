@@ -16,7 +16,6 @@ continues with ``--resume`` and samples only what it had not finished.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import logging
 import math
@@ -40,6 +39,7 @@ from downwash.cli.common import (
     add_out_option,
     add_outputs_option,
     add_overwrite_option,
+    add_renamed_option,
     aircraft_for,
     data_system_for,
     format_table,
@@ -273,8 +273,7 @@ def add_sensitivity_parser(subparsers) -> None:
     s.add_argument("--prior", dest="priors", action="append", metavar="PRIOR",
                    help="a prior file; repeat for each prior (the first is the reference "
                         "unless --reference)")
-    s.add_argument("--priors", dest="priors", nargs="+", action="extend",
-                   help=argparse.SUPPRESS)  # the earlier spelling, kept for scripts
+    add_renamed_option(s, "--priors", "--prior", dest="priors", nargs="+")
     add_out_option(s, "output folder", required=True, metavar="DIR")
     s.add_argument("--reference", metavar="FILE",
                    help="the reference prior (added if not among the --prior files); with "

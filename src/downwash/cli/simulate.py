@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import math
 import textwrap
 from pathlib import Path
@@ -17,6 +16,7 @@ from downwash.cli.common import (
     add_model_option,
     add_out_option,
     add_overwrite_option,
+    add_renamed_option,
     aircraft_spec,
     extra_outputs,
     parse_fix,
@@ -182,8 +182,7 @@ def add_simulate_parser(subparsers) -> None:
                    help=f"amplitude of a built-in input shape [deg] (default "
                         f"{DEFAULT_AMPLITUDE_DEG:g}); refused with an input file, whose "
                         "elevator column is the input")
-    s.add_argument("--amplitude", dest="amplitude_deg", type=float,
-                   help=argparse.SUPPRESS)  # the earlier spelling (degrees), kept for scripts
+    add_renamed_option(s, "--amplitude", "--amplitude-deg", dest="amplitude_deg", type=float)
     s.add_argument("--noise", default="realistic",
                    help="'realistic' (the outputs), 'realistic+elevator' (and the measured "
                         "input), 'none' or CHANNEL=STD pairs in SI units, CHANNEL one of "
