@@ -140,7 +140,7 @@ def test_prior_command_writes_a_loadable_prior(capsys, tmp_path, record_path):
 def test_diagnose_out_writes_final_prior_and_next_command(capsys, record_path, tmp_path):
     out = tmp_path / "dg"
     rc, text, err = run(capsys, "diagnose", record_path, "--model", "quasi-steady", "--out",
-                        out, "--quiet", "--max-steps", "1")
+                        out, "--quiet", "--max-effects", "1")
     assert rc == 0, err
     final = (out / "final-model.txt").read_text().strip()
     assert (out / "final-prior.toml").is_file()
@@ -244,7 +244,7 @@ def test_json_documents_carry_units_and_keep_their_keys(capsys, record_path):
     assert (units["CL_alpha"], units["M_alpha"], units["Z_q"]) == ("1/rad", "1/s^2", "-")
     assert (units["drift_q"], units["drift_az"]) == ("rad/s^2", "m/s^3")
     rc, out, err = run(capsys, "diagnose", record_path, "--model", "quasi-steady", "--json",
-                       "--max-steps", "1", "--quiet")
+                       "--max-effects", "1", "--quiet")
     assert rc == 0, err
     data = json.loads(out)
     for stage in ("baseline", "final"):

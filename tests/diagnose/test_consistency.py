@@ -174,7 +174,7 @@ def two_csv(tmp_path):
 
 
 def test_cli_each_json_text_and_folder(two_csv, tmp_path, capsys):
-    base = ["diagnose", *two_csv, "--model", "quasi-steady", "--each", "--max-steps", "1"]
+    base = ["diagnose", *two_csv, "--model", "quasi-steady", "--each", "--max-effects", "1"]
     assert main([*base, "--json"]) == 0
     captured = capsys.readouterr()
     assert captured.err == ""  # quiet under --json

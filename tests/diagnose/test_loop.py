@@ -285,14 +285,14 @@ def test_cli_diagnose_json_and_report_folder(tmp_path, capsys):
     path = tmp_path / "rec.csv"
     write_record(_record("quasi-steady+actuator-lag", {"actuator_time_constant": 0.06}), path)
     assert main(["diagnose", str(path), "--model", "quasi-steady", "--json",
-                 "--max-steps", "1"]) == 0
+                 "--max-effects", "1"]) == 0
     captured = capsys.readouterr()
     data = json.loads(captured.out)
     assert captured.err == ""  # quiet under --json
     assert [s["effect"] for s in data["steps"]] == ["actuator-lag"]
     out = tmp_path / "report"
     assert main(["diagnose", str(path), "--model", "quasi-steady", "--out", str(out),
-                 "--band", "0.7", "10", "--max-steps", "1", "--quiet"]) == 0
+                 "--band", "0.7", "10", "--max-effects", "1", "--quiet"]) == 0
     names = {p.name for p in out.iterdir()}
     assert {"report.md", "diagnose.json", "time_history.png", "bode.png",
             "residual_spectra.png"} <= names
@@ -303,7 +303,7 @@ def test_cli_diagnose_json_and_report_folder(tmp_path, capsys):
     assert main(["diagnose", str(path), "--model", "quasi-steady", "--out", str(out)]) == 2
     assert "exists" in capsys.readouterr().err
     assert main(["diagnose", str(path), "--model", "quasi-steady", "--out", str(out),
-                 "--overwrite", "--max-steps", "0", "--quiet"]) == 0
+                 "--overwrite", "--max-effects", "0", "--quiet"]) == 0
     assert main(["diagnose", str(path), "--model", "no-such-model"]) == 2
 
 

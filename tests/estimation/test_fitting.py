@@ -168,13 +168,15 @@ def test_singular_information_names_the_collinear_parameters(seed_aircraft):
     assert result.to_json()["collinear"] == list(result.collinear)
 
 
-@pytest.mark.parametrize("noise_model, worse", [("white", "eq"), ("bands-correlated", "nominal")])
+@pytest.mark.parametrize("noise_model, worse", [("white", "eq")])
 def test_fit_without_a_start_takes_the_best_of_two_starts(noise_model, worse):
     """An independent simulator's record (JSBSim c310, moderate turbulence, an overdamped short
     period) has two local optima; from the equation-error start alone the white fit ends
-    14 log-likelihood units below the one from the nominal values, and the correlated fit the
-    other way round. fit() with no start returns the better of both, under either noise
-    model, and "auto" keeps the better one too."""
+    14 log-likelihood units below the one from the nominal values. fit() with no start
+    returns the better of both, and "auto" keeps the better one too. (The correlated fit
+    also ended 10 units apart from the two starts while its first minimisation weighed the
+    outputs by 1 % of their power; weighed by the start's residual both reach one optimum:
+    the next test.)"""
     from pathlib import Path
 
     from downwash.estimation import equation_error_start
@@ -193,6 +195,22 @@ def test_fit_without_a_start_takes_the_best_of_two_starts(noise_model, worse):
     auto = fit(spec, model, noise_model="auto")
     if auto.noise_model == noise_model:
         assert auto.loglik >= best.loglik - 1e-6
+
+
+def test_the_correlated_fit_reaches_one_optimum_from_both_starts():
+    from pathlib import Path
+
+    from downwash.estimation import equation_error_start
+    from downwash.records import read_record
+
+    rec = read_record(Path(__file__).parents[1] / "data" / "jsbsim" / "c310-3211-moderate-s5.csv")
+    spec = record_spectrum(rec, (0.2 * np.pi, 12.0))
+    model = build_model("quasi-steady", rec.aircraft, rec.flight)
+    eq = fit(spec, model, noise_model="bands-correlated", start=equation_error_start([spec], model))
+    nominal = fit(spec, model, noise_model="bands-correlated", start={})
+    assert eq.loglik == pytest.approx(nominal.loglik, abs=1e-3)
+    for name in model.parameter_names:
+        assert eq.values[name] == pytest.approx(nominal.values[name], rel=1e-3, abs=1e-4)
 
 
 def test_noise_robust_errors_hold_where_the_noise_model_is_rough():

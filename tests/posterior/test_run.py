@@ -164,3 +164,106 @@ def test_attas_downwash_lag_ridge_start_is_found_by_the_constrained_refit():
     assert np.isfinite(post(start[None])[0, 0])
     assert 0.0 <= start[j] <= 1.5
     assert start[prior.free.index("Cm_alpha")] < 0  # a stable aircraft, not the ridge's end
+
+
+# ------------------------------------------------- the start where the data system makes two optima
+
+def test_laplace_mass_equals_the_integral_of_a_gaussian_likelihood_times_the_prior():
+    """``loglik + log of the integral of exp(-(x - ml)' C^-1 (x - ml) / 2) prior(x)`` by
+    quadrature on a grid, against the closed form the start uses to pick an optimum."""
+    from types import SimpleNamespace
+
+    from scipy import integrate
+
+    from downwash.posterior.run import _laplace_log_mass
+
+    names = MODEL.parameter_names
+    moments = {n: (SEED_TRUTH[n], 0.5 * abs(SEED_TRUTH[n]) + 0.1) for n in names}
+    prior = _normal_prior(moments)
+    ml = np.array([SEED_TRUTH[n] for n in names])
+    sd = np.array([moments[n][1] for n in names])
+    ml[3] += 0.8 * sd[3]
+    ml[4] -= 1.1 * sd[4]
+    cov = np.diag((0.3 * sd) ** 2)  # a Gaussian likelihood
+    cov[3, 4] = cov[4, 3] = -0.6 * 0.3 * sd[3] * 0.3 * sd[4]
+    fake = SimpleNamespace(estimates=ml, covariance=cov, loglik=12.5)
+    got = _laplace_log_mass(fake, prior)
+    # the integral factorises: the four independent coordinates in closed form, the
+    # correlated pair (Cm_alpha, Cm_q) by quadrature
+    total = 12.5
+    for i in (0, 1, 2, 5):
+        var = cov[i, i] + sd[i] ** 2
+        total += (0.5 * np.log(2 * np.pi * cov[i, i])
+                  - 0.5 * np.log(2 * np.pi * var) - 0.5 * (ml[i] - SEED_TRUTH[names[i]]) ** 2 / var)
+    pair = np.linalg.inv(cov[3:5, 3:5])
+    means = [SEED_TRUTH[names[3]], SEED_TRUTH[names[4]]]
+
+    def integrand(y, x):
+        d = np.array([x, y]) - ml[3:5]
+        prior_density = np.prod([np.exp(-0.5 * ((v - m) / s) ** 2) / (s * np.sqrt(2 * np.pi))
+                                 for v, m, s in zip((x, y), means, sd[3:5], strict=True)])
+        return np.exp(-0.5 * d @ pair @ d) * prior_density
+
+    half = 8 * 0.3 * sd[3:5]
+    value, _ = integrate.dblquad(integrand, ml[3] - half[0], ml[3] + half[0],
+                                 ml[4] - half[1], ml[4] + half[1], epsabs=1e-12, epsrel=1e-10)
+    total += np.log(value)
+    assert got == pytest.approx(total, abs=1e-6)
+
+
+JSBSIM_S18 = "c310-3211-neg-moderate-s18-az+5ms"
+"""A JSBSim Cessna 310 record (1 deg negative 3-2-1-1, moderate turbulence, az 5 ms late):
+with the data-system nuisances free it holds a narrow optimum without pitch response."""
+
+
+@pytest.fixture(scope="module")
+def s18():
+    from pathlib import Path
+
+    from downwash.checks import check_record
+    from downwash.priors import default_prior_text
+    from downwash.priors.nuisances import data_system_nuisances, prior_with_nuisances
+    from downwash.records import read_record
+
+    rec = read_record(Path(__file__).parents[1] / "data" / "jsbsim" / f"{JSBSIM_S18}.csv")
+    model = build_model("quasi-steady", rec.aircraft, rec.flight)
+    nuisances = data_system_nuisances([check_record(rec).priors], model)
+    extended, prior = prior_with_nuisances(default_prior_text(model), "default", model,
+                                           nuisances, aircraft=rec.aircraft,
+                                           outputs=model.outputs)
+    return rec, record_spectrum(rec), model, extended, prior, nuisances.gaussian(extended)
+
+
+def test_a_fit_started_at_a_good_optimum_stays_there(s18):
+    """The extended model started from the plain model's optimum: with the outputs weighted
+    by 1 % of their power in the first minimisation (before), this fit ran off to derivatives
+    of 1e6 and a log-likelihood 24 below its start; weighted by the start's own residual it
+    climbs from the start."""
+    rec, spec, model, extended, _, gaussian = s18
+    plain = fit(spec, model, noise_model="bands-correlated")
+    start = {n: plain.values[n] for n in plain.free}
+    nuisances = [n for n in extended.parameter_names if n not in model.parameter_names]
+    held = fit(spec, extended, noise_model="bands-correlated", start=start,
+               fixed={n: 0.0 for n in nuisances}, prior=None)
+    freed = fit(spec, extended, noise_model="bands-correlated", start=start, prior=gaussian)
+    assert freed.loglik > held.loglik - 1.0
+    assert all(abs(freed.values[n]) < 1e3 for n in model.parameter_names)
+
+
+def test_sample_starts_from_the_optimum_with_more_mass_not_the_narrow_peak(s18):
+    """The record's highest optimum with the nuisances free is an aircraft without pitch
+    response (Cm_delta_e -0.006 +- 0.008, truth -2.29); started there, the posterior was
+    69-141 sd from the truth in the Cm. The start now takes the optimum with the larger
+    Laplace mass, says so, and the posterior holds the truth."""
+    from downwash.posterior import sample_posterior
+    from downwash.records import DownwashWarning
+
+    rec, spec, _, extended, prior, gaussian = s18
+    with pytest.warns(DownwashWarning, match="more posterior mass"):
+        run = sample_posterior(spec, extended, prior, seed=0, max_steps=600, check_every=300,
+                               noise_model="auto", robust="auto", fit_prior=gaussian)
+    assert run.fit.values["Cm_delta_e"] < -0.5
+    post = run.tree["posterior"]
+    for name in ("Cm_alpha", "Cm_q", "Cm_delta_e"):
+        x = np.asarray(post[name]).ravel()
+        assert abs(x.mean() - rec.truth[name]) < 2.5 * x.std(), name

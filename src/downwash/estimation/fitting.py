@@ -141,6 +141,14 @@ def _fit_from(spectra: list[Spectrum], model: ShortPeriodModel, start: Mapping[s
         psd = [np.asarray(p, dtype=float) for p in noise_psd]
     liks = [SpectrumLikelihood.for_outputs(s, model, **spec.options(), noise_psd=p)
             for s, p in zip(spectra, psd, strict=True)]
+    if noise_psd is None:
+        # the first minimisation weighs the outputs by the start's own residual, as an
+        # output-error fit estimates R at its start: with a fixed 1 % of each output's
+        # power instead, a start at a good optimum could be left for a far worse one (a
+        # JSBSim c310 record in turbulence, nuisances free: derivatives of 1e6)
+        start_theta = pmap.expand(x[None])
+        liks = [lk.with_noise(lk.estimate_noise_levels(start_theta, noise_floor * p))
+                for lk, p in zip(liks, power, strict=True)]
     problem = _WhitenedResiduals(liks, pmap, np.maximum(np.abs(x), 1e-2))
     prior_mean, prior_precision = prior_terms(prior, pmap)
     residual_vector, jacobian = penalised(problem.vector, problem.jacobian, problem.scale,

@@ -25,6 +25,7 @@ import numpy as np
 from downwash.errors import SettingsError
 from downwash.estimation import FitResult, fit
 from downwash.estimation.sandwich_test import ROBUST_LEVEL, SandwichTest, sandwich_test
+from downwash.estimation.starts import SAME_OPTIMUM
 from downwash.likelihood import JointLikelihood, SpectrumLikelihood
 from downwash.likelihood.adjusted import CurvatureAdjustedLikelihood, curvature_matrix
 from downwash.models import ShortPeriodModel
@@ -224,11 +225,89 @@ def _prepared(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodModel,
     if tuple(prior.names) != tuple(model.parameter_names):
         raise SettingsError(f"{prior.source}: covers {list(prior.names)}, model {model.name} "
                             f"has {list(model.parameter_names)}")
+    given = fit_result is not None
     prior, fit_result = _with_noise_model(spectra, model, prior, fit_result, noise_model,
                                           fit_prior)
+    if not given:
+        fit_result = _mode_with_more_mass(spectra, model, prior, fit_result, fit_prior)
     if fit_result.free != prior.free:
         raise SettingsError("the maximum-likelihood fit and the prior free different parameters")
     return spectra, prior.for_maneuvers(len(spectra)), fit_result
+
+
+def _mode_with_more_mass(spectra: list[Spectrum], model: ShortPeriodModel, prior: PriorSet,
+                         fit_result: FitResult,
+                         fit_prior: Mapping[str, tuple[float, float]] | None) -> FitResult:
+    """The start optimum that carries more posterior mass, where the data system makes two.
+
+    With the data-system nuisances free (``fit_prior``: their Gaussian parts), a
+    low-information record can hold a second optimum, a narrow peak higher than
+    the physical one: on an independent simulator's record in moderate
+    turbulence (c310, a 1 deg 3-2-1-1), an aircraft without pitch response
+    (Cm_delta_e -0.006 +- 0.008, Cm_q -1.2: a resonance below the short
+    period), 4.5 log-likelihood units above the optimum of the model without
+    nuisances refitted with them free (Cm_delta_e -2.3 +- 3.2, the truth -2.29).
+    Walkers started on the peak never leave it, and the posterior reads as
+    sharp and wrong. So the fit is repeated from the optimum with the
+    nuisances held at their prior means, and of the two the one with the larger
+    Laplace approximation of the posterior mass, ``loglik + log prior + log
+    det(Sigma) / 2`` (Sigma: the Gaussian approximation of likelihood times
+    prior, :func:`_gaussian_approximation`), is the start: a narrow peak loses
+    to a broad optimum nearly as high. Each fit's log-likelihood has its own
+    noise estimate profiled out, so the two are comparable.
+
+    Returns ``fit_result`` where there are no nuisances, the prior samples the
+    noise, or the second fit fails or finds the same optimum.
+    """
+    held = [n for n in (fit_prior or {}) if n in prior.free]
+    if not held or prior.noise_treatment == "sampled":
+        return fit_result
+    gaussian = _free_gaussian(fit_prior, prior)
+    try:
+        base = fit(spectra, model, fixed={**prior.fixed, **{n: fit_prior[n][0] for n in held}},
+                   ties=prior.ties, noise_model=fit_result.noise_spec,
+                   prior={k: v for k, v in gaussian.items() if k not in held} or None)
+        other = fit(spectra, model, fixed=prior.fixed, ties=prior.ties,
+                    noise_model=fit_result.noise_spec, prior=gaussian,
+                    start={n: v for n, v in base.values.items() if n in base.free})
+    except (np.linalg.LinAlgError, FloatingPointError, ValueError, SettingsError):
+        return fit_result
+    other.noise_model_reason = fit_result.noise_model_reason
+    masses = [_laplace_log_mass(r, prior) for r in (fit_result, other)]
+    if not masses[1] > masses[0] + SAME_OPTIMUM:
+        return fit_result
+    peak = ", ".join(f"{n} = {fit_result.values[n]:.3g}" for n in fit_result.free
+                     if n not in held)
+    warnings.warn(f"two optima with the data-system nuisances free: the walkers start from "
+                  f"the one that carries more posterior mass (Laplace approximation "
+                  f"{masses[1]:.1f} against {masses[0]:.1f}), not the higher, narrower peak "
+                  f"(log-likelihood {fit_result.loglik:.2f} against {other.loglik:.2f}: {peak})",
+                  DownwashWarning, stacklevel=4)
+    return other
+
+
+def _laplace_log_mass(result: FitResult, prior: PriorSet) -> float:
+    """The log of a fit's posterior mass in the Laplace approximation.
+
+    The likelihood as the Gaussian its optimum and information give,
+    ``loglik - (x - ml)' I (x - ml) / 2``, times the prior, integrated through
+    the Gaussian approximation of their product (mean ``mu``, covariance
+    ``Sigma``: :func:`_gaussian_approximation`): ``loglik - (mu - ml)' I (mu -
+    ml) / 2 + log prior(mu) + log det(2 pi Sigma) / 2``. Exact for a Gaussian
+    likelihood and Gaussian priors; where ``mu`` lies outside the prior's
+    support, evaluated at the optimum itself. -inf where not finite.
+    """
+    ml = np.asarray(result.estimates, dtype=float)
+    cov = np.asarray(result.covariance, dtype=float)
+    mu, sigma = _gaussian_approximation(ml, cov, prior)
+    shift = mu - ml
+    log_prior = float(prior.log_prior(mu[None])[0])
+    if not np.isfinite(log_prior):
+        shift = np.zeros_like(ml)
+        log_prior = float(prior.log_prior(ml[None])[0])
+    sign, logdet = np.linalg.slogdet(np.pi * (sigma + sigma.T)) if sigma.size else (1.0, 0.0)
+    value = result.loglik - 0.5 * shift @ _information(cov) @ shift + log_prior + 0.5 * logdet
+    return float(value) if sign > 0 and np.isfinite(value) else -np.inf
 
 
 ROBUST_CHOICES = ("auto", "on", "off")
