@@ -388,3 +388,25 @@ def test_posterior_mode_confirms_the_effect_by_psis_loo():
     assert out["prefers"] == "final"
     assert loo["baseline"]["elpd_diff"] < -4 * loo["baseline"]["dse"]
     assert abs(out["means"]["final"]["time_delay"] - 0.08) < 0.01
+
+
+def test_final_answer_is_the_optimum_with_more_mass_not_a_narrow_peak():
+    """JSBSim c310, a 1 deg negative 3-2-1-1 in moderate turbulence: with the data-system
+    nuisances free the highest optimum is an aircraft without pitch response (Cm_delta_e
+    -0.006, 98 of its se from the truth -2.29); the final answer is now the broad physical
+    optimum, which holds the truth within its (wide) errors, and the notes say why."""
+    from pathlib import Path
+
+    from downwash.records import read_record
+
+    rec = read_record(Path(__file__).parents[1] / "data" / "jsbsim"
+                      / "c310-3211-neg-moderate-s18-az+5ms.csv")
+    result = diagnose([rec], model="quasi-steady")
+    final = result.data["final"]["estimates"]
+    optimum = result.data["final"]["optimum"]
+    assert optimum["kept"] == "broad" and optimum["loglik"][0] < optimum["loglik"][1]
+    assert abs(optimum["passed_over"]["Cm_delta_e"]) < 0.05
+    for name in ("Cm_alpha", "Cm_q", "Cm_delta_e"):
+        value, se = final[name]
+        assert abs(value - rec.truth[name]) < 2.0 * se, name
+    assert final["Cm_delta_e"][0] < -0.5

@@ -32,7 +32,7 @@ from downwash.diagnose.residuals import residual_analysis
 from downwash.diagnose.score import score_test
 from downwash.diagnose.segments import segment_check as check_segments
 from downwash.errors import ModelError, SettingsError
-from downwash.estimation import FitResult, fit
+from downwash.estimation import SAME_OPTIMUM, FitResult, fit, fit_released, laplace_log_mass
 from downwash.estimation.drift import (
     BIAS,
     State,
@@ -550,6 +550,7 @@ def _honest_noise(setup: _Setup, state: State, ext: State, marginal: Marginal | 
     start = {k: v for k, v in ext.fit.values.items() if k in ext.fit.free}
     honest = fit(ext.spectra, ext.model, fixed=fixed, start=start, prior=prior or None,
                  noise_model=setup.noise_model)
+    honest = _more_mass(setup, ext, honest, fixed, prior, final_doc)
     final_doc["noise_model"] = honest.noise_model
     final_doc["noise_model_reason"] = honest.noise_model_reason
     setup.note(f"final: noise model {honest.noise_model} ({honest.noise_model_reason})")
@@ -566,6 +567,39 @@ def _honest_noise(setup: _Setup, state: State, ext: State, marginal: Marginal | 
             if name in table:
                 marginal.nuisance_estimates[name] = [float(v) for v in table[name]]
     return honest, prior or None
+
+
+def _more_mass(setup: _Setup, ext: State, honest: FitResult, fixed: dict[str, float],
+               prior: dict, final_doc: dict) -> FitResult:
+    """Of two optima with the nuisances free, the one with more posterior mass.
+
+    The nuisances' freedom can make a narrow peak above the physical optimum
+    (as :func:`downwash.posterior.run._mode_with_more_mass` describes for
+    ``sample``); the answer is refitted from the optimum with the nuisances
+    held at their prior means (:func:`~downwash.estimation.fit_released`) and
+    the one of the two with the larger Laplace mass is kept, with a note and
+    ``final_doc["optimum"]`` saying which (``"broad"``: the refitted one, with
+    both optima's log-likelihoods and Laplace masses).
+    """
+    held = {p: m for p, (m, _) in prior.items() if p in honest.free}
+    if not held:
+        return honest
+    try:
+        other = fit_released(ext.spectra, ext.model, held=held, fixed=fixed, prior=prior,
+                             noise_model=honest.noise_spec)
+    except (np.linalg.LinAlgError, FloatingPointError, ValueError, SettingsError):
+        return honest
+    mass = laplace_log_mass(honest, prior), laplace_log_mass(other, prior)
+    if not mass[1] > mass[0] + SAME_OPTIMUM:
+        return honest
+    setup.note(f"final: two optima with the nuisances free; the answer is the one with more "
+               f"posterior mass (Laplace {mass[1]:.1f} against {mass[0]:.1f}), not the higher, "
+               f"narrower peak (log-likelihood {honest.loglik:.2f} against {other.loglik:.2f})")
+    final_doc["optimum"] = {"kept": "broad", "laplace_log_mass": [mass[1], mass[0]],
+                            "loglik": [float(other.loglik), float(honest.loglik)],
+                            "passed_over": {n: float(honest.values[n]) for n in honest.free}}
+    other.noise_model_reason = honest.noise_model_reason
+    return other
 
 
 def _robust_errors(final_doc: dict) -> None:

@@ -60,7 +60,7 @@ Layout
     :mod:`~downwash.estimation.gaussian_prior` (the Gaussian prior of a MAP fit).
 """
 
-from downwash.estimation.fitting import fit
+from downwash.estimation.fitting import fit, fit_released
 from downwash.estimation.gaussian_prior import prior_terms
 from downwash.estimation.information import (
     cluster_robust_meat,
@@ -72,9 +72,15 @@ from downwash.estimation.information import (
 )
 from downwash.estimation.noise_choice import NOISE_TEST_LEVEL, choose_noise_model
 from downwash.estimation.result import FitResult
-from downwash.estimation.starts import SAME_OPTIMUM, best_fit, default_start, equation_error_start
+from downwash.estimation.starts import (
+    SAME_OPTIMUM,
+    best_fit,
+    default_start,
+    equation_error_start,
+    laplace_log_mass,
+)
 
 __all__ = ["NOISE_TEST_LEVEL", "SAME_OPTIMUM", "FitResult", "best_fit", "choose_noise_model",
            "cluster_robust_meat", "default_start", "equation_error_start", "fisher_information",
-           "fit", "information_matrix", "noise_information", "prediction_jacobian",
-           "prior_terms", "score_vector"]
+           "fit", "fit_released", "information_matrix", "laplace_log_mass",
+           "noise_information", "prediction_jacobian", "prior_terms", "score_vector"]

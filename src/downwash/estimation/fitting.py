@@ -32,7 +32,7 @@ from downwash.likelihood import NoiseSpec, SpectrumLikelihood
 from downwash.models import ParameterMap, ShortPeriodModel
 from downwash.spectra.spectrum import Spectrum
 
-__all__ = ["fit"]
+__all__ = ["fit", "fit_released"]
 
 log = logging.getLogger(__name__)
 
@@ -115,6 +115,41 @@ def fit(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodModel, *,
         return best_fit(_fits_from(spectra, model, _starts(spectra, model),
                                    {**options, "noise_model": noise_model}), prior)
     return _fit_from(spectra, model, start, noise_model=noise_model, **options)
+
+
+def fit_released(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodModel, *,
+                 held: Mapping[str, float], fixed: Mapping[str, float] | None = None,
+                 ties: Mapping[str, tuple[str, float]] | None = None,
+                 prior: Mapping[str, tuple[float, float]] | None = None,
+                 noise_model: str | NoiseSpec = "white") -> FitResult:
+    """The fit with some parameters held, then released: a second optimum to compare with.
+
+    Fits with ``held`` fixed (their Gaussian priors dropped), then fits every
+    parameter but ``fixed`` from that optimum, under the same ``prior`` and
+    noise model. With the data-system nuisances held at their prior means, this
+    is the physical optimum of the model without them, refitted with them free:
+    where the extra freedom makes a narrow peak elsewhere (an aircraft without
+    pitch response on a JSBSim record in turbulence), this optimum is the other
+    one (:func:`~downwash.estimation.starts.laplace_log_mass` compares them).
+
+    Parameters
+    ----------
+    spectra, model, fixed, ties, prior, noise_model
+        As :func:`fit`.
+    held : mapping
+        ``name -> value``: the parameters held in the first fit.
+
+    Returns
+    -------
+    FitResult
+    """
+    fixed = dict(fixed or {})
+    first_prior = {k: v for k, v in (prior or {}).items() if k not in held} or None
+    first = fit(spectra, model, fixed={**fixed, **held}, ties=ties, prior=first_prior,
+                noise_model=noise_model)
+    start = {n: v for n, v in first.values.items() if n in first.free}
+    return fit(spectra, model, fixed=fixed, ties=ties, prior=prior, noise_model=noise_model,
+               start=start)
 
 
 def _fit_from(spectra: list[Spectrum], model: ShortPeriodModel, start: Mapping[str, float], *,

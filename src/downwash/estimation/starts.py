@@ -2,7 +2,8 @@
 
 :func:`default_start` (a typical light aircraft, effects at their declared
 starts), :func:`equation_error_start` (frequency-domain equation error) and
-:func:`best_fit` (the highest penalised likelihood, the first start's on a flat ridge).
+:func:`best_fit` (the highest penalised likelihood, the first start's on a flat ridge),
+:func:`laplace_log_mass` (which of two optima carries more posterior mass).
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ from downwash.models import (
 )
 from downwash.spectra.spectrum import Spectrum
 
-__all__ = ["SAME_OPTIMUM", "best_fit", "default_start", "equation_error_start"]
+__all__ = ["SAME_OPTIMUM", "best_fit", "default_start", "equation_error_start",
+           "laplace_log_mass"]
 
 log = logging.getLogger(__name__)
 
@@ -118,6 +120,37 @@ def best_fit(results: Sequence[FitResult],
     log.info("fit: the best of %d starts (log-likelihoods %s)", len(results),
              ", ".join(f"{v:.6g}" for v in scores))
     return results[best]
+
+
+def laplace_log_mass(result: FitResult,
+                     prior: Mapping[str, tuple[float, float]] | None = None) -> float:
+    """The log posterior mass around a (MAP) fit's optimum, in the Laplace approximation.
+
+    ``loglik - sum(((x - m) / s)^2) / 2 + log det(2 pi C) / 2``, with ``C`` the
+    fit's covariance (its information plus the Gaussian priors' precisions:
+    :func:`~downwash.estimation.fit`'s ``prior``) and the priors' normalising
+    constants left out (the same for every fit of one model under one prior).
+    Two optima of one model compare by it: a narrow peak a few
+    log-likelihood units higher can carry far less mass than a broad optimum.
+
+    Parameters
+    ----------
+    result : FitResult
+    prior : mapping, optional
+        ``name -> (mean, sd)``: the Gaussian priors the fit was made with.
+
+    Returns
+    -------
+    float
+        -inf where the covariance is not positive definite or a term is not finite.
+    """
+    values = result.values
+    penalty = sum(((values[n] - m) / sd) ** 2 for n, (m, sd) in (prior or {}).items()
+                  if n in values)
+    cov = np.asarray(result.covariance, dtype=float)
+    sign, logdet = np.linalg.slogdet(np.pi * (cov + cov.T)) if cov.size else (1.0, 0.0)
+    value = result.loglik - 0.5 * penalty + 0.5 * logdet
+    return float(value) if sign > 0 and np.isfinite(value) else -np.inf
 
 
 SAME_OPTIMUM = 0.05
