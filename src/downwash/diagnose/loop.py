@@ -32,7 +32,7 @@ from downwash.diagnose.residuals import residual_analysis
 from downwash.diagnose.score import score_test
 from downwash.diagnose.segments import segment_check as check_segments
 from downwash.errors import ModelError, SettingsError
-from downwash.estimation import SAME_OPTIMUM, FitResult, fit, fit_released, laplace_log_mass
+from downwash.estimation import SAME_OPTIMUM, FitResult, fit, laplace_log_mass, second_optimum
 from downwash.estimation.drift import (
     BIAS,
     State,
@@ -550,7 +550,7 @@ def _honest_noise(setup: _Setup, state: State, ext: State, marginal: Marginal | 
     start = {k: v for k, v in ext.fit.values.items() if k in ext.fit.free}
     honest = fit(ext.spectra, ext.model, fixed=fixed, start=start, prior=prior or None,
                  noise_model=setup.noise_model)
-    honest = _more_mass(setup, ext, honest, fixed, prior, final_doc)
+    honest = _more_mass(setup, ext, honest, fixed, prior, final_doc, state.fit)
     final_doc["noise_model"] = honest.noise_model
     final_doc["noise_model_reason"] = honest.noise_model_reason
     setup.note(f"final: noise model {honest.noise_model} ({honest.noise_model_reason})")
@@ -570,13 +570,14 @@ def _honest_noise(setup: _Setup, state: State, ext: State, marginal: Marginal | 
 
 
 def _more_mass(setup: _Setup, ext: State, honest: FitResult, fixed: dict[str, float],
-               prior: dict, final_doc: dict) -> FitResult:
+               prior: dict, final_doc: dict, without: FitResult) -> FitResult:
     """Of two optima with the nuisances free, the one with more posterior mass.
 
     The nuisances' freedom can make a narrow peak above the physical optimum
     (as :func:`downwash.posterior.run._mode_with_more_mass` describes for
     ``sample``); the answer is refitted from the optimum with the nuisances
-    held at their prior means (:func:`~downwash.estimation.fit_released`) and
+    held at their prior means (:func:`~downwash.estimation.second_optimum`, started
+    from ``without``: the loop's fit of the final model without them) and
     the one of the two with the larger Laplace mass is kept, with a note and
     ``final_doc["optimum"]`` saying which (``"broad"``: the refitted one, with
     both optima's log-likelihoods and Laplace masses).
@@ -585,9 +586,13 @@ def _more_mass(setup: _Setup, ext: State, honest: FitResult, fixed: dict[str, fl
     if not held:
         return honest
     try:
-        other = fit_released(ext.spectra, ext.model, held=held, fixed=fixed, prior=prior,
-                             noise_model=honest.noise_spec)
+        other = second_optimum(honest, ext.spectra, ext.model, held=held, fixed=fixed,
+                               prior=prior, start={k: v for k, v in without.values.items()
+                                                   if k in without.free
+                                                   and k in ext.model.parameter_names})
     except (np.linalg.LinAlgError, FloatingPointError, ValueError, SettingsError):
+        return honest
+    if other is None:
         return honest
     mass = laplace_log_mass(honest, prior), laplace_log_mass(other, prior)
     if not mass[1] > mass[0] + SAME_OPTIMUM:

@@ -60,7 +60,7 @@ Layout
     :mod:`~downwash.estimation.gaussian_prior` (the Gaussian prior of a MAP fit).
 """
 
-from downwash.estimation.fitting import fit, fit_released
+from downwash.estimation.fitting import fit, second_optimum
 from downwash.estimation.gaussian_prior import prior_terms
 from downwash.estimation.information import (
     cluster_robust_meat,
@@ -82,5 +82,5 @@ from downwash.estimation.starts import (
 
 __all__ = ["NOISE_TEST_LEVEL", "SAME_OPTIMUM", "FitResult", "best_fit", "choose_noise_model",
            "cluster_robust_meat", "default_start", "equation_error_start", "fisher_information",
-           "fit", "fit_released", "information_matrix", "laplace_log_mass",
-           "noise_information", "prediction_jacobian", "prior_terms", "score_vector"]
+           "fit", "information_matrix", "laplace_log_mass", "noise_information",
+           "prediction_jacobian", "prior_terms", "score_vector", "second_optimum"]

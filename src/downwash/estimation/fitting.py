@@ -32,7 +32,7 @@ from downwash.likelihood import NoiseSpec, SpectrumLikelihood
 from downwash.models import ParameterMap, ShortPeriodModel
 from downwash.spectra.spectrum import Spectrum
 
-__all__ = ["fit", "fit_released"]
+__all__ = ["fit", "second_optimum"]
 
 log = logging.getLogger(__name__)
 
@@ -117,39 +117,53 @@ def fit(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodModel, *,
     return _fit_from(spectra, model, start, noise_model=noise_model, **options)
 
 
-def fit_released(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodModel, *,
-                 held: Mapping[str, float], fixed: Mapping[str, float] | None = None,
-                 ties: Mapping[str, tuple[str, float]] | None = None,
-                 prior: Mapping[str, tuple[float, float]] | None = None,
-                 noise_model: str | NoiseSpec = "white") -> FitResult:
-    """The fit with some parameters held, then released: a second optimum to compare with.
+def second_optimum(reference: FitResult, spectra: Spectrum | Sequence[Spectrum],
+                   model: ShortPeriodModel, *, held: Mapping[str, float],
+                   fixed: Mapping[str, float] | None = None,
+                   ties: Mapping[str, tuple[str, float]] | None = None,
+                   prior: Mapping[str, tuple[float, float]] | None = None,
+                   start: Mapping[str, float] | None = None) -> FitResult | None:
+    """Another optimum than ``reference``: the fit with some parameters held, then released.
 
-    Fits with ``held`` fixed (their Gaussian priors dropped), then fits every
-    parameter but ``fixed`` from that optimum, under the same ``prior`` and
-    noise model. With the data-system nuisances held at their prior means, this
-    is the physical optimum of the model without them, refitted with them free:
-    where the extra freedom makes a narrow peak elsewhere (an aircraft without
+    Fits with ``held`` fixed (their Gaussian priors dropped), then, unless that
+    optimum lies within 3 of the reference's standard errors of it in every
+    parameter (the same basin: nothing else to find), fits every parameter but
+    ``fixed`` from there, under the same ``prior`` and the reference's noise
+    model. With the data-system nuisances held at their prior means, this is
+    the physical optimum of the model without them, refitted with them free:
+    where their freedom makes a narrow peak elsewhere (an aircraft without
     pitch response on a JSBSim record in turbulence), this optimum is the other
     one (:func:`~downwash.estimation.starts.laplace_log_mass` compares them).
 
     Parameters
     ----------
-    spectra, model, fixed, ties, prior, noise_model
+    reference : FitResult
+        The optimum found (same model, data, ``fixed``, ``ties`` and ``prior``).
+    spectra, model, fixed, ties, prior
         As :func:`fit`.
     held : mapping
         ``name -> value``: the parameters held in the first fit.
+    start : mapping, optional
+        The first fit's start (default: :func:`fit`'s two starts).
 
     Returns
     -------
-    FitResult
+    FitResult or None
+        None where the held fit lies in the reference's basin.
     """
     fixed = dict(fixed or {})
+    noise_model = reference.noise_spec
     first_prior = {k: v for k, v in (prior or {}).items() if k not in held} or None
     first = fit(spectra, model, fixed={**fixed, **held}, ties=ties, prior=first_prior,
-                noise_model=noise_model)
-    start = {n: v for n, v in first.values.items() if n in first.free}
+                noise_model=noise_model,
+                start=None if start is None else {k: v for k, v in start.items()
+                                                  if k not in held})
+    table = reference.estimate_table()
+    if all(abs(first.values[n] - table[n][0]) <= 3.0 * table[n][1] for n in first.free):
+        return None
+    begin = {n: v for n, v in first.values.items() if n in first.free}
     return fit(spectra, model, fixed=fixed, ties=ties, prior=prior, noise_model=noise_model,
-               start=start)
+               start=begin)
 
 
 def _fit_from(spectra: list[Spectrum], model: ShortPeriodModel, start: Mapping[str, float], *,

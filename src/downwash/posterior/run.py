@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from downwash.errors import SettingsError
-from downwash.estimation import FitResult, fit, fit_released
+from downwash.estimation import FitResult, fit, second_optimum
 from downwash.estimation.sandwich_test import ROBUST_LEVEL, SandwichTest, sandwich_test
 from downwash.estimation.starts import SAME_OPTIMUM
 from downwash.likelihood import JointLikelihood, SpectrumLikelihood
@@ -249,7 +249,7 @@ def _mode_with_more_mass(spectra: list[Spectrum], model: ShortPeriodModel, prior
     nuisances refitted with them free (Cm_delta_e -2.3 +- 3.2, the truth -2.29).
     Walkers started on the peak never leave it, and the posterior reads as
     sharp and wrong. So the fit is repeated from the optimum with the
-    nuisances held at their prior means (:func:`~downwash.estimation.fit_released`), and
+    nuisances held at their prior means (:func:`~downwash.estimation.second_optimum`), and
     of the two the one with the larger
     Laplace approximation of the posterior mass, ``loglik + log prior + log
     det(Sigma) / 2`` (Sigma: the Gaussian approximation of likelihood times
@@ -264,11 +264,12 @@ def _mode_with_more_mass(spectra: list[Spectrum], model: ShortPeriodModel, prior
     if not held or prior.noise_treatment == "sampled":
         return fit_result
     try:
-        other = fit_released(spectra, model, held={n: fit_prior[n][0] for n in held},
-                             fixed=prior.fixed, ties=prior.ties,
-                             prior=_free_gaussian(fit_prior, prior),
-                             noise_model=fit_result.noise_spec)
+        other = second_optimum(fit_result, spectra, model,
+                               held={n: fit_prior[n][0] for n in held}, fixed=prior.fixed,
+                               ties=prior.ties, prior=_free_gaussian(fit_prior, prior))
     except (np.linalg.LinAlgError, FloatingPointError, ValueError, SettingsError):
+        return fit_result
+    if other is None:
         return fit_result
     other.noise_model_reason = fit_result.noise_model_reason
     masses = [_laplace_log_mass(r, prior) for r in (fit_result, other)]
