@@ -255,3 +255,15 @@ def test_json_documents_carry_units_and_keep_their_keys(capsys, record_path):
     for effect in data.get("marginalised", {}).get("effects", []):
         assert set(effect["parameters"]) <= set(data["units"])
     assert parameter_units(["drift_q[m1]", "CL_q"]) == {"drift_q[m1]": "rad/s^2", "CL_q": "1/rad"}
+
+
+def test_a_record_without_geometry_is_told_to_pass_its_aircraft_file(capsys):
+    """A new user's own record (a JSBSim sidecar: no wing span) under unsteady-downwash:
+    ``prior --aircraft FILE`` worked, then ``sample`` without ``--aircraft`` failed and
+    neither the error nor the tutorial said to pass the same file; the error now does."""
+    from pathlib import Path
+
+    record = Path(__file__).parents[1] / "data" / "jsbsim" / "c172p-3211-none-s1.csv"
+    rc, _, err = run(capsys, "fit", str(record), "--model", "unsteady-downwash")
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert "wing_span" in err and "--aircraft FILE" in err and "--aircraft NAME" in err

@@ -485,3 +485,23 @@ def _gusty(tmp_path, seed):
     rec = read_any(path)
     spec = record_spectrum(rec, (0.4, 10.0))
     return spec, build_model(MODEL, rec.aircraft, rec.flight, outputs=spec.output_names)
+
+
+def test_shipped_prior_names_resolve_as_in_sample(tmp_path):
+    """``--prior seed-weak`` (cli.md's own example) named no file in sensitivity while
+    ``sample`` resolved it; both take a shipped prior's name now."""
+    from downwash.cli.main import build_parser
+    from downwash.cli.sensitivity import _checked_priors
+    from downwash.errors import PriorFileError
+
+    args = build_parser().parse_args(["sensitivity", "r.csv", "--out", str(tmp_path / "s"),
+                                      "--prior", "seed-weak", "--prior", GEOMETRY,
+                                      "--reference", "seed-fixed-product"])
+    priors = _checked_priors(args)
+    assert [Path(p).name for p in priors] == ["seed-fixed-product.toml", "seed-weak.toml",
+                                              "seed-geometry.toml"]
+    assert all(Path(p).is_file() for p in priors)
+    args = build_parser().parse_args(["sensitivity", "r.csv", "--out", str(tmp_path / "s"),
+                                      "--prior", "no-such-prior"])
+    with pytest.raises(PriorFileError, match="no-such-prior"):
+        _checked_priors(args)

@@ -133,10 +133,20 @@ def with_flags(message: str) -> str:
     "--noise 'q=x': 'x' is not a number"
     >>> with_flags("a.csv: NaN at the start: drop_nan=True drops them")
     'a.csv: NaN at the start: drop_nan=True (--drop-nan) drops them'
+
+    A shipped aircraft file that the library suggests is named with ``--aircraft``:
+
+    >>> with_flags("give the geometry, or use a shipped aircraft file by name (seed, totter)")
+    'give the geometry, or pass --aircraft FILE, an aircraft file with them (the one \
+downwash prior --aircraft read), or --aircraft NAME, a shipped one (seed, totter)'
     """
     match = _LEADING.match(message)
     if match:
         message = FLAG_OF[match.group(1)] + message[match.end(1):]
+    message = message.replace(
+        "or use a shipped aircraft file by name (",
+        "or pass --aircraft FILE, an aircraft file with them (the one downwash prior "
+        "--aircraft read), or --aircraft NAME, a shipped one (")
     return _SETTING.sub(lambda m: f"{m.group(0)} ({FLAG_OF[m.group(1)]})", message)
 
 

@@ -51,6 +51,7 @@ from downwash.cli.common import (
     setup_model,
     truth_of,
 )
+from downwash.cli.sample import prior_path
 from downwash.errors import SettingsError
 from downwash.models import parameter_unit
 from downwash.posterior.run import check_start
@@ -94,7 +95,9 @@ def _checked_priors(args) -> list[str]:
     """The prior files, the reference first; refuses what the options cannot mean."""
     if not args.priors:
         raise SettingsError("--prior: name at least one prior file (repeat --prior for more)")
-    priors = list(args.priors)
+    priors = [str(prior_path(p)) for p in args.priors]  # a file, or a shipped prior's name
+    if args.reference is not None and not args.per_record:
+        args.reference = str(prior_path(args.reference))
     if args.per_record:
         if len(priors) != 1:
             raise SettingsError(f"--per-record runs one prior over the records; got "

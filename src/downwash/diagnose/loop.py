@@ -221,7 +221,8 @@ def diagnose(records, model: str | ShortPeriodModel = "quasi-steady", *, aircraf
                f"(p = {analysis['whiteness_p']:.3g})")
     steps: list[dict] = []
     verdicts: dict[str, dict] = {}
-    stop = "max_steps reached" if max_steps else "no steps requested"
+    stop = (f"the most effects it may add ({max_steps}) are added" if max_steps
+            else "no effects may be added (0 allowed)")
     for step in range(1, max_steps + 1):
         outcome = _step(state, analysis, setup, step, verdicts, ref_psd)
         if isinstance(outcome, str):
