@@ -410,3 +410,46 @@ def test_final_answer_is_the_optimum_with_more_mass_not_a_narrow_peak():
         value, se = final[name]
         assert abs(value - rec.truth[name]) < 2.0 * se, name
     assert final["Cm_delta_e"][0] < -0.5
+
+
+def test_an_effect_that_moves_a_derivative_out_of_its_physical_range_is_rejected():
+    """Unit: the effect's own parameter, and a parameter the model had inside its range."""
+    from types import SimpleNamespace
+
+    from downwash.diagnose.candidates import out_of_range
+
+    def state(values):
+        names = list(values)
+        return SimpleNamespace(model=SimpleNamespace(parameter_names=names),
+                               fit=SimpleNamespace(free=names,
+                                                   estimate_table=lambda: dict(values)))
+
+    before = state({"Cm_q": (-18.2, 0.5)})
+    assert out_of_range(state({"Cm_q": (-20.0, 0.6), "downwash_product": (0.3, 0.1)}),
+                        before, "downwash-lag") is None
+    why = out_of_range(state({"Cm_q": (18.1, 4.0), "downwash_product": (1.4, 0.1)}),
+                       before, "downwash-lag")
+    assert why.startswith("moves Cm_q from -18.2 to 18.1") and "[-150, 5]" in why
+    assert out_of_range(state({"Cm_q": (12.0, 4.0), "downwash_product": (1.4, 0.1)}),
+                        before, "downwash-lag") is None  # within 2 se of the range
+    already_out = state({"Cm_q": (30.0, 1.0)})
+    assert out_of_range(state({"Cm_q": (31.0, 1.0), "downwash_product": (0.3, 0.1)}),
+                        already_out, "downwash-lag") is None
+    assert "downwash_product" in out_of_range(
+        state({"Cm_q": (-18.0, 0.5), "downwash_product": (9.0, 0.1)}), before, "downwash-lag")
+
+
+def test_downwash_lag_that_trades_pitch_damping_for_a_lag_is_rejected():
+    """JSBSim Cessna 172P in calm air (its alpha-dot term a pure derivative): downwash-lag
+    was added at step 2 with its product at 1.4 and Cm_q moved from -18.2 to +18 (final
+    +34.7 +- 9.4, 5 se from the truth); it is refused now and the final Cm_q is negative."""
+    from pathlib import Path
+
+    from downwash.records import read_record
+
+    rec = read_record(Path(__file__).parents[1] / "data" / "jsbsim" / "c172p-3211-none-s11.csv")
+    result = diagnose([rec], model="quasi-steady")
+    assert "downwash-lag" not in result.data["final"]["model"]
+    value, se = result.data["final"]["estimates"]["Cm_q"]
+    assert value < 0 and abs(value - rec.truth["Cm_q"]) < 3 * se
+    assert any(r["effect"] == "downwash-lag" for r in result.data["rejected"])

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 from downwash.errors import ModelError
 from downwash.estimation.drift import BIAS, State
-from downwash.models import OUTPUTS
+from downwash.models import OUTPUTS, plausible_range
 from downwash.models.effects import EFFECTS, exclusion, physical_range
 
 __all__ = ["candidate_list", "equivalence_holds", "equivalence_reason", "equivalent_of",
@@ -125,19 +125,33 @@ def equivalent_duplicates(names: Sequence[str], state: State) -> list[tuple[str,
 
 
 def out_of_range(after: State, before: State, effect: str) -> str | None:
-    """Why the refitted effect's estimate is implausible (two se outside its range), or None."""
+    """Why the refit is implausible, or None.
+
+    Its effect's estimate lies two se outside the physical range of its
+    default prior, or it moves a parameter the model had, inside its
+    physical range before (:func:`downwash.models.plausible_range`: the base
+    derivatives' wide ranges), two se outside it: on a JSBSim Cessna 172P
+    record in calm air, ``downwash-lag`` took Cm_q from -18.2 to +18 (its
+    product to 1.4, near its bound), trading pitch damping for a lag the
+    simulator's alpha-dot term does not have.
+    """
     if effect == BIAS:
         return None
     table = after.fit.estimate_table()
+    old = before.fit.estimate_table()
     for p in after.model.parameter_names:
-        if p in before.model.parameter_names:
-            continue
-        bounds = physical_range(p)
-        if bounds is None:
+        new_here = p not in before.model.parameter_names
+        bounds = physical_range(p) if new_here else plausible_range(p)
+        if bounds is None or (not new_here and p not in after.fit.free):
             continue
         v, s = table[p]
         lo, hi = bounds
-        if v < lo - 2 * s or v > hi + 2 * s:
+        if not (v < lo - 2 * s or v > hi + 2 * s):
+            continue
+        if new_here:
             return (f"estimate {p} = {v:.4g} +/- {s:.2g} lies outside the physical range "
                     f"[{lo:g}, {hi:g}] of its default prior")
+        if lo <= old[p][0] <= hi:
+            return (f"moves {p} from {old[p][0]:.4g} to {v:.4g} +/- {s:.2g}, outside its "
+                    f"physical range [{lo:g}, {hi:g}]")
     return None
