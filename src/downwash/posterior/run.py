@@ -249,13 +249,11 @@ def _mode_with_more_mass(spectra: list[Spectrum], model: ShortPeriodModel, prior
     nuisances refitted with them free (Cm_delta_e -2.3 +- 3.2, the truth -2.29).
     Walkers started on the peak never leave it, and the posterior reads as
     sharp and wrong. So the fit is repeated from the optimum with the
-    nuisances held at their prior means (:func:`~downwash.estimation.second_optimum`), and
-    of the two the one with the larger
-    Laplace approximation of the posterior mass, ``loglik + log prior + log
-    det(Sigma) / 2`` (Sigma: the Gaussian approximation of likelihood times
-    prior, :func:`_gaussian_approximation`), is the start: a narrow peak loses
-    to a broad optimum nearly as high. Each fit's log-likelihood has its own
-    noise estimate profiled out, so the two are comparable.
+    nuisances held at their prior means (:func:`~downwash.estimation.second_optimum`),
+    and of the two the one with the larger Laplace approximation of the
+    posterior mass (:func:`_laplace_log_mass`) is the start: a narrow peak
+    loses to a broad optimum nearly as high. Each fit's log-likelihood has its
+    own noise estimate profiled out, so the two are comparable.
 
     Returns ``fit_result`` where there are no nuisances, the prior samples the
     noise, or the second fit fails or finds the same optimum.
@@ -289,23 +287,32 @@ def _laplace_log_mass(result: FitResult, prior: PriorSet) -> float:
     """The log of a fit's posterior mass in the Laplace approximation.
 
     The likelihood as the Gaussian its optimum and information give,
-    ``loglik - (x - ml)' I (x - ml) / 2``, times the prior, integrated through
-    the Gaussian approximation of their product (mean ``mu``, covariance
-    ``Sigma``: :func:`_gaussian_approximation`): ``loglik - (mu - ml)' I (mu -
-    ml) / 2 + log prior(mu) + log det(2 pi Sigma) / 2``. Exact for a Gaussian
+    ``loglik - (x - ml)' I (x - ml) / 2`` (``I`` the data's information: the
+    fit's, less the precision of any Gaussian prior the fit was made with, which
+    the prior here holds), times the prior, integrated through the Gaussian
+    approximation of their product (precision ``I + P``, ``P`` the prior's;
+    mean ``mu``): ``loglik - (mu - ml)' I (mu - ml) / 2 + log prior(mu) + log
+    det(2 pi Sigma) / 2``, ``Sigma = (I + P)^-1``. Exact for a Gaussian
     likelihood and Gaussian priors; where ``mu`` lies outside the prior's
     support, evaluated at the optimum itself. -inf where not finite.
     """
     ml = np.asarray(result.estimates, dtype=float)
-    cov = np.asarray(result.covariance, dtype=float)
-    mu, sigma = _gaussian_approximation(ml, cov, prior)
+    info = _information(np.asarray(result.covariance, dtype=float))
+    fitted = getattr(result, "prior_precision", None)
+    if fitted is not None and np.size(fitted) == ml.size:
+        info = info - np.diag(np.asarray(fitted, dtype=float))
+    mean, precision = _prior_moments(prior)
+    if precision.size != ml.size:
+        return -np.inf
+    sigma = np.linalg.pinv(info + np.diag(precision), hermitian=True)
+    mu = sigma @ (info @ ml + precision * mean)
     shift = mu - ml
     log_prior = float(prior.log_prior(mu[None])[0])
     if not np.isfinite(log_prior):
         shift = np.zeros_like(ml)
         log_prior = float(prior.log_prior(ml[None])[0])
-    sign, logdet = np.linalg.slogdet(np.pi * (sigma + sigma.T)) if sigma.size else (1.0, 0.0)
-    value = result.loglik - 0.5 * shift @ _information(cov) @ shift + log_prior + 0.5 * logdet
+    sign, logdet = np.linalg.slogdet(np.pi * (sigma + sigma.T))
+    value = result.loglik - 0.5 * shift @ info @ shift + log_prior + 0.5 * logdet
     return float(value) if sign > 0 and np.isfinite(value) else -np.inf
 
 
