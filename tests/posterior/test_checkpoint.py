@@ -140,3 +140,28 @@ def test_sampler_is_model_blind_and_resumes_in_process(tmp_path):
     with pytest.raises(CheckpointError, match="different run"):
         run_sampler(log_prob, start, max_steps=200, checkpoint=path, fingerprint="y",
                     resume=True, **opts)
+
+
+def test_an_unconverged_run_says_the_command_that_continues_it(record, tmp_path):
+    """After a run that ends unconverged, its result exists; the printed command resumes the
+    chain (``--resume`` replaced that result with a one-line error before) and doubles
+    ``--steps``."""
+    import shlex
+
+    out = tmp_path / "short.nc"
+    cmd = _cli("sample", record, "--model", "unsteady-downwash", "--prior",
+               PRIORS / "seed-fixed-product.toml", "--out", out, "--steps", "60",
+               "--check-every", "30", "--quiet")
+    first = subprocess.run(cmd, capture_output=True, text=True)
+    assert first.returncode == EXIT_NOT_CONVERGED, first.stderr
+    line = next(w for w in first.stderr.splitlines() if "continue the chain with" in w)
+    typed = line.split("continue the chain with ", 1)[1].rsplit(", or read it", 1)[0]
+    words = shlex.split(typed)
+    assert words[0] == "downwash" and "--resume" in words and "--overwrite" not in words
+    assert words[words.index("--steps") + 1] == "120"
+    again = subprocess.run([sys.executable, "-m", "downwash.cli", *words[1:]],
+                           capture_output=True, text=True)
+    assert again.returncode in (0, EXIT_NOT_CONVERGED), again.stderr
+    chain, _ = _chain(tmp_path / "short.checkpoint.h5")
+    assert chain.shape[0] > 60  # continued, not restarted
+    assert load_result(out).posterior.sizes["draw"] > 0

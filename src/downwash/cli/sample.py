@@ -89,7 +89,9 @@ def cmd_sample(args) -> int:
     if out.suffix != ".nc":
         raise SettingsError(f"--out {out}: the result is a NetCDF file; name it RUN.nc")
     ckpt = checkpoint_path(out)
-    check_output(out, force=args.overwrite, inputs=[*args.records, prior_path(args.prior)])
+    # a resumed run replaces its own earlier (unconverged) result beside its checkpoint
+    check_output(out, force=args.overwrite or (args.resume and ckpt.exists()),
+                 inputs=[*args.records, prior_path(args.prior)])
     if ckpt.exists() and not (args.resume or args.overwrite):
         raise OutputExistsError(f"{ckpt}: a checkpoint of an earlier run exists; pass --resume "
                                 "to continue it or --overwrite to start over")
@@ -141,11 +143,26 @@ def cmd_sample(args) -> int:
         _print_summary(summary)
         print(f"wrote {out}")
     if not summary.get("converged", True):
+        more = resume_command(_with_steps(sys.argv[1:], 2 * args.steps))
         warnings.warn(f"not converged within --steps {args.steps} (exit status "
-                      f"{EXIT_NOT_CONVERGED}); the result is written: sample again with a "
-                      "larger --steps, or read it as it is", DownwashWarning, stacklevel=2)
+                      f"{EXIT_NOT_CONVERGED}); the result is written: continue the chain with "
+                      f"{more}, or read it as it is", DownwashWarning, stacklevel=2)
         return EXIT_NOT_CONVERGED
     return 0
+
+
+def _with_steps(argv: list[str], steps: int) -> list[str]:
+    """``argv`` with ``--steps`` set to ``steps`` (replaced where given, else added)."""
+    out, i = [], 0
+    while i < len(argv):
+        word = argv[i]
+        if word == "--steps" and i + 1 < len(argv):
+            i += 2
+            continue
+        if not word.startswith("--steps="):
+            out.append(word)
+        i += 1
+    return [*out, "--steps", str(steps)]
 
 
 def _resume_hint(args, argv) -> str:
