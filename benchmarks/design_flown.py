@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/design_flown.py WORKDIR [--seeds 10] [--draws 48] [--quick]
-                                      [--only seed,c172p,separation]
+                                      [--only seed,c172p,separation] [--max-frequency RAD_S]
 
 Every step is a ``downwash`` command (``prior``, ``design --json``, ``fit --json``)
 run in-process on files under ``WORKDIR``, as a user would run them:
@@ -198,8 +198,11 @@ def fmt(d: dict) -> str:
     return "{" + ", ".join(f"{k} {v:.3g}" for k, v in d.items()) + "}"
 
 
-def c172p_case(work: Path, seeds, draws: int) -> dict:
-    """JSBSim's Cessna 172P: designs from the prior, then against a pilot estimate."""
+def c172p_case(work: Path, seeds, draws: int, max_frequency: float | None = None) -> dict:
+    """JSBSim's Cessna 172P: designs from the prior, then against a pilot estimate.
+
+    ``max_frequency`` [rad/s]: the designs' ``--max-frequency`` (default the command's).
+    """
     flight = jsb.AIRCRAFT["c172p"]
     fdm0 = jsb.trimmed(flight)
     aircraft, condition = jsb.aircraft_of(fdm0, flight)
@@ -240,7 +243,8 @@ def c172p_case(work: Path, seeds, draws: int) -> dict:
 
     common = ["--aircraft", str(sidecar), "--model", "quasi-steady", "--prior", str(prior),
               "--duration", "20", "--amplitude-deg", f"{amplitude:g}", "--target",
-              "Cm_alpha,Cm_q", "--prior-draws", str(draws)]
+              "Cm_alpha,Cm_q", "--prior-draws", str(draws),
+              *(("--max-frequency", f"{max_frequency:g}") if max_frequency else ())]
     targets = ("Cm_alpha", "Cm_q")
     case = {"prior": flown_case(work, "c172p", common, targets, truth, prior, fly,
                                 (None, (aircraft, condition)), "quasi-steady")}
@@ -284,7 +288,7 @@ def separation_case(work: Path, seeds, draws: int) -> dict:
             d = design(work, stem, ["--aircraft", "seed", "--model", model, "--prior",
                                     str(prior), "--duration", "20", "--amplitude-deg", "2",
                                     "--target", ",".join(targets), "--nuisance", nuisance,
-                                    "--draws", str(draws), "--max-correlation", "0.9",
+                                    "--prior-draws", str(draws), "--max-correlation", "0.9",
                                     "--max-duration", "60", *extra], family)
             entry = {"durations_tried": d["durations_tried"], "duration_s": d["duration_s"],
                      "design_s": time.perf_counter() - t0, "description": d["description"],
@@ -310,8 +314,8 @@ def separation_case(work: Path, seeds, draws: int) -> dict:
     run(["prior", "--aircraft", "seed", "--model", "quasi-steady+alpha-dot", "--out",
          str(adot_prior), "--overwrite"])
     d = design(work, "adot", ["--aircraft", "seed", "--model", "quasi-steady+alpha-dot",
-                              "--prior", str(adot_prior), "--duration", "20", "--amplitude",
-                              "2", "--target", "Cm_q,Cm_alpha_dot", "--draws", str(draws),
+                              "--prior", str(adot_prior), "--duration", "20", "--amplitude-deg",
+                              "2", "--target", "Cm_q,Cm_alpha_dot", "--prior-draws", str(draws),
                               "--max-correlation", "0.9", "--max-duration", "60"],
                "multisine")
     case["Cm_alpha_dot"] = {"durations_tried": d["durations_tried"], "notes": d["notes"],
@@ -328,6 +332,8 @@ def main() -> None:
     parser.add_argument("--draws", type=int, default=48)
     parser.add_argument("--only", default="seed,c172p")
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--max-frequency", type=float, default=None, metavar="RAD_S",
+                        help="the c172p designs' --max-frequency (results file tagged)")
     args = parser.parse_args()
     seeds = list(range(1, 1 + (3 if args.quick else args.seeds)))
     draws = 8 if args.quick else args.draws
@@ -340,10 +346,14 @@ def main() -> None:
     t0 = time.perf_counter()
     cases = {"seed": seed_case, "c172p": c172p_case, "separation": separation_case}
     for name in args.only.split(","):
-        report["cases"][name] = cases[name](args.workdir, seeds, draws)
+        extra = {"max_frequency": args.max_frequency} if name == "c172p" else {}
+        report["cases"][name] = cases[name](args.workdir, seeds, draws, **extra)
+    report["max_frequency_rad_s"] = args.max_frequency
     report["wall_s"] = time.perf_counter() - t0
     report["machine"]["load_end"] = list(os.getloadavg())
-    out = ROOT / "results" / ("design_flown_quick.json" if args.quick else "design_flown.json")
+    tag = "_quick" if args.quick else ""
+    tag += f"_maxf{args.max_frequency:g}" if args.max_frequency else ""
+    out = ROOT / "results" / f"design_flown{tag}.json"
     out.write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {out} ({report['wall_s']:.0f} s)")
 

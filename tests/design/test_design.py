@@ -401,3 +401,27 @@ def test_criterion_is_the_prior_mean_log_det_by_hand(sharp):
         logdets.append(np.linalg.slogdet(cov[np.ix_(t, t)])[1])
     value, _ = criterion(information_kernels(problem, omega), power, problem, False)
     assert value == pytest.approx(np.mean(logdets), rel=1e-6, abs=1e-6)
+
+
+def test_a_frequency_cap_keeps_the_design_below_it(tmp_path, capsys):
+    """``--max-frequency`` (where the model stops holding): the criterion counts information
+    only below it and the multisine's power stays there; a cap that is not positive, or
+    one that leaves fewer than two harmonics, is refused by name."""
+    from downwash.spectra.fourier import finite_fourier_transform
+
+    capped = _seed_problem(n_draws=4, max_frequency_rad_s=6.0)
+    assert capped.omega.max() <= 6.0 and capped.omega.size >= 2
+    assert _seed_problem(n_draws=4).omega.max() > 11.0
+    u = design_input(capped, "multisine").input
+    dt = capped.dt
+    w = np.linspace(0.2, 25.0, 600)
+    power = np.abs(finite_fourier_transform(u, dt, w)) ** 2
+    assert power[w > 7.0].sum() < 0.02 * power.sum()
+    out = str(tmp_path / "input.csv")
+    for bad in ("0", "-3", "nan"):
+        assert main(["design", "--prior", "seed-weak", "--max-frequency", bad,
+                     "--prior-draws", "4", "--out", out]) == 2
+        assert "--max-frequency" in capsys.readouterr().err
+    assert main(["design", "--prior", "seed-weak", "--max-frequency", "0.3",
+                 "--prior-draws", "4", "--out", out]) == 2
+    assert "two harmonics below 0.3 rad/s" in capsys.readouterr().err

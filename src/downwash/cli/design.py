@@ -50,6 +50,7 @@ from downwash.design import (
     write_input_file,
 )
 from downwash.design.families import STEP_GRID
+from downwash.design.problem import MAX_DESIGN_RAD_S
 from downwash.errors import SettingsError
 from downwash.models import build_model, parameter_unit
 from downwash.priors import load_prior
@@ -72,7 +73,8 @@ def cmd_design(args) -> int:
         inputs = [f for f in (spec, prior_file, args.estimate) if f and Path(f).is_file()]
         check_output(out, force=args.overwrite, inputs=inputs)
     for flag, value in (("--duration", args.duration), ("--dt", args.dt),
-                        ("--amplitude-deg", args.amplitude_deg), ("--step-grid", args.step_grid)):
+                        ("--amplitude-deg", args.amplitude_deg), ("--step-grid", args.step_grid),
+                        ("--max-frequency", args.max_frequency)):
         if not (math.isfinite(value) and value > 0):
             raise SettingsError(f"{flag} {value:g}: must be a positive, finite number")
     if args.prior_draws < 4:
@@ -97,7 +99,7 @@ def cmd_design(args) -> int:
                            targets=targets, dt=dt, noise=noise, n_draws=args.prior_draws,
                            seed=args.seed, envelope=parse_envelope(args.envelope),
                            estimate=estimate, nuisance_sd=_nuisances(args.nuisance),
-                           notes=notes)
+                           notes=notes, max_frequency_rad_s=args.max_frequency)
     if compared:
         return _compare(problem, compared, args)
     tried = None
@@ -247,6 +249,10 @@ def add_design_parser(subparsers) -> None:
     d.add_argument("--family", choices=DESIGN_FAMILIES, default="multisine",
                    help="multisine (harmonics, powers and phases; low peak factor) or "
                         "multistep (+-amplitude pulses, switching times) (default multisine)")
+    d.add_argument("--max-frequency", type=float, default=MAX_DESIGN_RAD_S, metavar="RAD_S",
+                   help="highest frequency the design counts information at and a multisine "
+                        f"uses [rad/s] (default {MAX_DESIGN_RAD_S:g}): set it where the model "
+                        "stops holding (fit the flight on the same band)")
     d.add_argument("--step-grid", type=float, default=STEP_GRID, metavar="SECONDS",
                    help=f"time grid of a multistep's switching times [s] (default "
                         f"{STEP_GRID:g}; 0.5 or more for a pilot flying by the clock)")

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from downwash.design.criterion import criterion, information_kernels, optimal_powers
-from downwash.design.problem import LEAD_IN, MAX_DESIGN_RAD_S, DesignProblem
+from downwash.design.problem import LEAD_IN, DesignProblem
 from downwash.errors import SettingsError
 from downwash.records.inputs import relative_peak_factor
 from downwash.spectra.fourier import finite_fourier_transform
@@ -53,7 +53,7 @@ def multisine(problem: DesignProblem, kernels: np.ndarray) -> tuple[np.ndarray, 
     t = problem.time
     period = problem.active
     n = int(round(period / problem.dt)) + 1
-    top = min(MAX_DESIGN_RAD_S, 0.5 * math.pi / problem.dt)
+    top = problem.top_rad_s
     rms = problem.amplitude_rad / (math.sqrt(2.0) * NOMINAL_PEAK_FACTOR)
     budget = 0.5 * period**2 * rms**2  # sum |U_k|^2 of a periodic multisine, |U_k| = a_k T/2
     best = (math.inf, None, None, None)

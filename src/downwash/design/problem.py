@@ -102,6 +102,10 @@ class DesignProblem:
         One line for each setting that was filled in or changed.
     draw_info : dict
         ``plausible_prior_fraction`` and ``acceptance`` of the draws.
+    max_frequency_rad_s : float
+        Highest frequency the design counts information at and a multisine
+        uses [rad/s] (:data:`MAX_DESIGN_RAD_S`): lower it to where the model is
+        known to hold.
     """
 
     model: ShortPeriodModel
@@ -118,6 +122,7 @@ class DesignProblem:
     envelope: Envelope = DEFAULT_ENVELOPE
     notes: tuple[str, ...] = ()
     draw_info: dict[str, float] = field(default_factory=dict)
+    max_frequency_rad_s: float = MAX_DESIGN_RAD_S
 
     @property
     def time(self) -> np.ndarray:
@@ -157,10 +162,15 @@ class DesignProblem:
         return self.dt * int(round((self.time[-1] - self.tail) / self.dt))
 
     @property
+    def top_rad_s(self) -> float:
+        """The highest design frequency: the cap, or the Nyquist frequency's half if lower."""
+        return min(self.max_frequency_rad_s, 0.5 * math.pi / self.dt)
+
+    @property
     def omega(self) -> np.ndarray:
         """Design frequencies: harmonics ``2 pi k / T``, ``k >= 2``, up to the cap [rad/s]."""
         period = self.time[-1]
-        top = min(MAX_DESIGN_RAD_S, 0.5 * math.pi / self.dt)
+        top = self.top_rad_s
         k = np.arange(2, int(top * period / (2 * math.pi)) + 1)
         return 2 * math.pi * k / period
 
@@ -192,8 +202,8 @@ def make_problem(model: ShortPeriodModel, prior: PriorSet, *, duration: float,
                  seed: int = 0, envelope: Envelope = DEFAULT_ENVELOPE,
                  estimate: PilotEstimate | None = None,
                  nuisance_sd: Mapping[str, float] | None = None,
-                 limits: FlightLimits | None = None, notes: Sequence[str] = ()
-                 ) -> DesignProblem:
+                 limits: FlightLimits | None = None, notes: Sequence[str] = (),
+                 max_frequency_rad_s: float = MAX_DESIGN_RAD_S) -> DesignProblem:
     """Check the settings and draw the aircraft the design is for.
 
     Parameters
@@ -233,6 +243,11 @@ def make_problem(model: ShortPeriodModel, prior: PriorSet, *, duration: float,
         lacks from :data:`~downwash.aircraft.DEFAULT_LIMITS`).
     notes : sequence of str
         The caller's lines about the settings, kept first in :attr:`DesignProblem.notes`.
+    max_frequency_rad_s : float
+        Highest frequency the design counts and a multisine uses [rad/s]
+        (:data:`MAX_DESIGN_RAD_S`); where the model is known to fail above some
+        frequency (on JSBSim's Cessna 172P a designed multisine's Cm_q came out
+        3 spreads biased from its 6-12 rad/s content), set it there.
 
     Returns
     -------
@@ -262,6 +277,9 @@ def make_problem(model: ShortPeriodModel, prior: PriorSet, *, duration: float,
     notes = [*notes, *limit_notes]
     _check_amplitude(amplitude_rad, limits)
     check_duration(duration, dt)
+    if not (math.isfinite(max_frequency_rad_s) and max_frequency_rad_s > 0):
+        raise SettingsError(f"design max frequency {max_frequency_rad_s!r} rad/s: must be a "
+                            "positive number")
     sd = parse_noise(noise)
     if isinstance(noise, str) and noise.startswith("realistic"):
         for out, value in REALISTIC_SPEED_NOISE.items():
@@ -276,10 +294,11 @@ def make_problem(model: ShortPeriodModel, prior: PriorSet, *, duration: float,
     _check_active(duration, tail)
     problem = DesignProblem(model, prior, targets, float(duration), float(dt),
                             float(amplitude_rad), {o: sd[o] for o in model.outputs}, draws,
-                            tail, nuisance_sd, limits, envelope, tuple(notes), info)
+                            tail, nuisance_sd, limits, envelope, tuple(notes), info,
+                            float(max_frequency_rad_s))
     if problem.omega.size < 2:
         raise SettingsError(f"design duration {duration:g} s: too short for two harmonics "
-                            f"below {MAX_DESIGN_RAD_S:g} rad/s")
+                            f"below {problem.top_rad_s:g} rad/s")
     return problem
 
 
