@@ -90,8 +90,8 @@ class GibbsSettings:
     warmup : int
         Sweeps discarded at the start of each chain.
     iterations : int
-        Sweeps kept per chain in the first block; blocks double until
-        converged or ``max_iterations``.
+        Sweeps kept per chain in the first block; the run grows by half
+        until converged or ``max_iterations``.
     max_iterations : int
         Most sweeps kept per chain.
     max_draws : int
@@ -469,7 +469,7 @@ def run_gibbs(draws: Sequence[Stage1Draws], population: Population,
         if ok or chain.done >= settings.max_iterations:
             break
         log.info("stage 2: extending to %d sweeps per chain (R-hat %.3f, ESS %.0f)",
-                 min(2 * chain.done, int(settings.max_iterations)), max(rhat.values()),
+                 chain.next_target(), max(rhat.values()),
                  min(ess.values()))
     worst_r = max(rhat, key=rhat.get)
     worst_e = min(ess, key=ess.get)
@@ -497,8 +497,7 @@ class _Chain:
 
     def extend(self) -> None:
         s = self.s
-        target = (int(self.settings.iterations) if self.done == 0 else
-                  min(2 * self.done, int(self.settings.max_iterations)))
+        target = self.next_target()
         while self.done and -(-target // self.stride) > int(self.settings.keep):
             self.stride *= 2
             self.man = {k: v[1::2] for k, v in self.man.items()}
@@ -513,6 +512,17 @@ class _Chain:
                 self.man["phi"].append(s.maneuvers())
                 self.man["kish"].append(s.kish())
         self.done = target
+
+    def next_target(self) -> int:
+        """Sweeps per chain after the next extension: the first block, then half as many again.
+
+        Growing by half (not doubling) stops nearer the sweeps the convergence
+        test needs: at 50 maneuvers doubling from 2000 gave 4000 sweeps and
+        twice the effective draws asked for.
+        """
+        if self.done == 0:
+            return int(self.settings.iterations)
+        return min(self.done + max(1, self.done // 2), int(self.settings.max_iterations))
 
     def beta(self) -> np.ndarray:
         return np.stack(self.pop["beta"], axis=1)
