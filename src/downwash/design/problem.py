@@ -245,9 +245,7 @@ def make_problem(model: ShortPeriodModel, prior: PriorSet, *, duration: float,
         The caller's lines about the settings, kept first in :attr:`DesignProblem.notes`.
     max_frequency_rad_s : float
         Highest frequency the design counts and a multisine uses [rad/s]
-        (:data:`MAX_DESIGN_RAD_S`); where the model is known to fail above some
-        frequency (on JSBSim's Cessna 172P a designed multisine's Cm_q came out
-        3 spreads biased from its 6-12 rad/s content), set it there.
+        (:data:`MAX_DESIGN_RAD_S`): where the model is known to hold.
 
     Returns
     -------
@@ -277,9 +275,7 @@ def make_problem(model: ShortPeriodModel, prior: PriorSet, *, duration: float,
     notes = [*notes, *limit_notes]
     _check_amplitude(amplitude_rad, limits)
     check_duration(duration, dt)
-    if not (math.isfinite(max_frequency_rad_s) and max_frequency_rad_s > 0):
-        raise SettingsError(f"design max frequency {max_frequency_rad_s!r} rad/s: must be a "
-                            "positive number")
+    _check_max_frequency(max_frequency_rad_s)
     sd = parse_noise(noise)
     if isinstance(noise, str) and noise.startswith("realistic"):
         for out, value in REALISTIC_SPEED_NOISE.items():
@@ -300,6 +296,18 @@ def make_problem(model: ShortPeriodModel, prior: PriorSet, *, duration: float,
         raise SettingsError(f"design duration {duration:g} s: too short for two harmonics "
                             f"below {problem.top_rad_s:g} rad/s")
     return problem
+
+
+def _check_max_frequency(max_frequency_rad_s: float) -> None:
+    """Refuse a frequency cap that is not a positive number.
+
+    The cap is where a user says the model holds: on JSBSim's Cessna 172P a
+    designed multisine's Cm_q came out 3 spreads biased from its 6-12 rad/s
+    content.
+    """
+    if not (math.isfinite(max_frequency_rad_s) and max_frequency_rad_s > 0):
+        raise SettingsError(f"design max frequency {max_frequency_rad_s!r} rad/s: must be a "
+                            "positive number")
 
 
 def _check_nuisances(nuisance_sd: Mapping[str, float], prior: PriorSet,
