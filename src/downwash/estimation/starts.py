@@ -106,14 +106,7 @@ def best_fit(results: Sequence[FitResult],
         The best; the first unless another is better by more than
         :data:`SAME_OPTIMUM`.
     """
-    def objective(r: FitResult) -> float:
-        if not np.isfinite(r.loglik):
-            return -np.inf
-        values = r.values
-        penalty = sum(((values[n] - m) / sd) ** 2 for n, (m, sd) in (prior or {}).items())
-        return r.loglik - 0.5 * penalty
-
-    scores = [objective(r) for r in results]
+    scores = [_penalised_loglik(r, prior) for r in results]
     best = int(np.argmax(scores))
     if scores[best] <= scores[0] + SAME_OPTIMUM:
         return results[0]  # the same optimum (a flat ridge): keep the first start's
@@ -144,13 +137,23 @@ def laplace_log_mass(result: FitResult,
     float
         -inf where the covariance is not positive definite or a term is not finite.
     """
-    values = result.values
-    penalty = sum(((values[n] - m) / sd) ** 2 for n, (m, sd) in (prior or {}).items()
-                  if n in values)
     cov = np.asarray(result.covariance, dtype=float)
     sign, logdet = np.linalg.slogdet(np.pi * (cov + cov.T)) if cov.size else (1.0, 0.0)
-    value = result.loglik - 0.5 * penalty + 0.5 * logdet
+    value = _penalised_loglik(result, prior) + 0.5 * logdet
     return float(value) if sign > 0 and np.isfinite(value) else -np.inf
+
+
+def _penalised_loglik(result: FitResult,
+                      prior: Mapping[str, tuple[float, float]] | None) -> float:
+    """The log-likelihood plus the Gaussian priors' log-density (up to their constants).
+
+    -inf where the log-likelihood is not finite.
+    """
+    if not np.isfinite(result.loglik):
+        return -np.inf
+    values = result.values
+    penalty = sum(((values[n] - m) / sd) ** 2 for n, (m, sd) in (prior or {}).items())
+    return result.loglik - 0.5 * penalty
 
 
 SAME_OPTIMUM = 0.05
