@@ -304,8 +304,7 @@ def _laplace_log_mass(result: FitResult, prior: PriorSet) -> float:
     mean, precision = _prior_moments(prior)
     if precision.size != ml.size:
         return -np.inf
-    sigma = np.linalg.pinv(info + np.diag(precision), hermitian=True)
-    mu = sigma @ (info @ ml + precision * mean)
+    mu, sigma = _combined(ml, info, mean, precision)
     shift = mu - ml
     log_prior = float(prior.log_prior(mu[None])[0])
     if not np.isfinite(log_prior):
@@ -649,11 +648,21 @@ def _gaussian_approximation(ml: np.ndarray, cov: np.ndarray, prior
     if cov.size == 0 or not np.all(np.isfinite(cov)) or precision.size != cov.shape[0]:
         return ml, cov
     info = _information(cov)
-    post_cov = np.linalg.pinv(info + np.diag(precision), hermitian=True)
     if ml.size != cov.shape[0] or not np.any(precision > 0):
-        return ml, post_cov
-    centre = post_cov @ (info @ ml + precision * mean)
+        return ml, np.linalg.pinv(info + np.diag(precision), hermitian=True)
+    centre, post_cov = _combined(ml, info, mean, precision)
     return (centre if np.all(np.isfinite(centre)) else ml), post_cov
+
+
+def _combined(ml: np.ndarray, info: np.ndarray, mean: np.ndarray, precision: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and covariance of ``N(ml, info^-1)`` times independent Gaussian priors.
+
+    Covariance ``(info + P)^-1`` (a pseudo-inverse: a ridge the data and the
+    priors leave flat stays flat), mean ``(info + P)^-1 (info ml + P m)``.
+    """
+    post_cov = np.linalg.pinv(info + np.diag(precision), hermitian=True)
+    return post_cov @ (info @ ml + precision * mean), post_cov
 
 
 def _information(cov: np.ndarray) -> np.ndarray:
