@@ -38,8 +38,6 @@ from downwash.spectra import Spectrum, record_spectrum
 __all__ = ["NUISANCE_MODES", "Maneuver", "maneuver_from_record", "maneuver_prior",
            "record_nuisances"]
 
-"""``nuisances``: marginalise each maneuver's data-system nuisances (``auto``) or not."""
-
 
 @dataclass(frozen=True)
 class Maneuver:
