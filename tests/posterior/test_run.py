@@ -61,6 +61,30 @@ def test_start_centre_is_the_gaussian_product(seed_fit):
     np.testing.assert_allclose(start_cov, post_cov, rtol=1e-7, atol=1e-12 * np.abs(cov).max())
 
 
+
+def test_start_counts_the_fits_own_gaussian_priors_once(seed_fit):
+    """A fit made with Gaussian priors (the data-system nuisances') has them in its
+    covariance; the start's Gaussian approximation takes them out before adding the
+    posterior's prior, so the centre and covariance are those of the data alone
+    times the prior, not of the prior counted twice."""
+    spec, res = seed_fit
+    ml, cov = np.asarray(res.estimates), np.asarray(res.covariance)
+    se = np.sqrt(np.diag(cov))
+    moments = {n: (float(v), float(50 * s)) for n, v, s in zip(res.free, ml, se, strict=True)}
+    i = res.free.index("Cm_alpha")
+    moments["Cm_alpha"] = (float(ml[i] + 2 * se[i]), float(0.7 * se[i]))
+    prior = _normal_prior(moments)
+    fitted = np.zeros(ml.size)
+    fitted[i] = 1 / moments["Cm_alpha"][1] ** 2
+    with_fit_prior = np.linalg.inv(np.linalg.inv(cov) + np.diag(fitted))  # as the fit has it
+    once, once_cov = _gaussian_approximation(ml, cov, prior)
+    got, got_cov = _gaussian_approximation(ml, with_fit_prior, prior, fitted)
+    np.testing.assert_allclose(got, once, rtol=1e-7, atol=1e-9 * np.abs(ml).max())
+    np.testing.assert_allclose(got_cov, once_cov, rtol=1e-6, atol=1e-11 * np.abs(cov).max())
+    twice, twice_cov = _gaussian_approximation(ml, with_fit_prior, prior)
+    assert twice_cov[i, i] < 0.8 * once_cov[i, i]  # counted twice: too narrow (a real test)
+
+
 class _Cliff:
     """A log-posterior: a Gaussian whose peak lies outside the prior, zero past a cliff.
 
@@ -186,7 +210,7 @@ def test_laplace_mass_equals_the_integral_of_a_gaussian_likelihood_times_the_pri
     ml[4] -= 1.1 * sd[4]
     cov = np.diag((0.3 * sd) ** 2)  # a Gaussian likelihood
     cov[3, 4] = cov[4, 3] = -0.6 * 0.3 * sd[3] * 0.3 * sd[4]
-    fake = SimpleNamespace(estimates=ml, covariance=cov, loglik=12.5)
+    fake = SimpleNamespace(estimates=ml, covariance=cov, loglik=12.5, prior_precision=None)
     got = _laplace_log_mass(fake, prior)
     # the integral factorises: the four independent coordinates in closed form, the
     # correlated pair (Cm_alpha, Cm_q) by quadrature

@@ -297,10 +297,8 @@ def _laplace_log_mass(result: FitResult, prior: PriorSet) -> float:
     support, evaluated at the optimum itself. -inf where not finite.
     """
     ml = np.asarray(result.estimates, dtype=float)
-    info = _information(np.asarray(result.covariance, dtype=float))
-    fitted = getattr(result, "prior_precision", None)
-    if fitted is not None and np.size(fitted) == ml.size:
-        info = info - np.diag(np.asarray(fitted, dtype=float))
+    info = _data_information(np.asarray(result.covariance, dtype=float),
+                             result.prior_precision)
     mean, precision = _prior_moments(prior)
     if precision.size != ml.size:
         return -np.inf
@@ -457,7 +455,7 @@ def _start_point(post: LogPosterior, fit_result: FitResult, ml_cov: np.ndarray,
     """
     prior = post.prior
     ml = _into_support(np.asarray(fit_result.estimates, dtype=float), prior, movable)
-    moved, cov = _gaussian_approximation(ml, ml_cov, prior)
+    moved, cov = _gaussian_approximation(ml, ml_cov, prior, fit_result.prior_precision)
     center = ml
     if prior.noise_treatment == "sampled":
         sig, n_freq = _noise_start(post.likelihood, fit_result.noise_psd)
@@ -629,11 +627,14 @@ def _prior_moments(prior) -> tuple[np.ndarray, np.ndarray]:
     return np.where(ok, mean, 0.0), np.where(ok, 1.0 / np.where(ok, var, 1.0), 0.0)
 
 
-def _gaussian_approximation(ml: np.ndarray, cov: np.ndarray, prior
+def _gaussian_approximation(ml: np.ndarray, cov: np.ndarray, prior,
+                            fitted: np.ndarray | None = None
                             ) -> tuple[np.ndarray, np.ndarray]:
     """Mean and covariance of the Gaussian approximation of likelihood times prior.
 
-    With I the information of the ML covariance (:func:`_information`), P and m
+    With I the data's information (:func:`_data_information`: that of the ML
+    covariance, less ``fitted``, the precisions of the Gaussian priors the fit
+    was made with, which the prior here holds again), P and m
     the priors' precisions and means: covariance ``(I + P)^-1``, mean ``(I + P)^-1
     (I ml + P m)``. A singular Fisher matrix (collinear derivatives, e.g. Cm_q
     with Cm_alpha_dot) gives huge variances along the collinear direction; a
@@ -647,7 +648,7 @@ def _gaussian_approximation(ml: np.ndarray, cov: np.ndarray, prior
     mean, precision = _prior_moments(prior)
     if cov.size == 0 or not np.all(np.isfinite(cov)) or precision.size != cov.shape[0]:
         return ml, cov
-    info = _information(cov)
+    info = _data_information(cov, fitted)
     if ml.size != cov.shape[0] or not np.any(precision > 0):
         return ml, np.linalg.pinv(info + np.diag(precision), hermitian=True)
     centre, post_cov = _combined(ml, info, mean, precision)
@@ -663,6 +664,19 @@ def _combined(ml: np.ndarray, info: np.ndarray, mean: np.ndarray, precision: np.
     """
     post_cov = np.linalg.pinv(info + np.diag(precision), hermitian=True)
     return post_cov @ (info @ ml + precision * mean), post_cov
+
+
+def _data_information(cov: np.ndarray, fitted: np.ndarray | None) -> np.ndarray:
+    """The data's information in a fit's covariance: its information less the fit's priors.
+
+    A fit made with Gaussian priors (the data-system nuisances' Gaussian parts,
+    precisions ``fitted``) has them in its covariance; the posterior's prior
+    holds them again, so they are taken out here and counted once.
+    """
+    info = _information(cov)
+    if fitted is not None and np.size(fitted) == info.shape[0]:
+        info = info - np.diag(np.asarray(fitted, dtype=float))
+    return info
 
 
 def _information(cov: np.ndarray) -> np.ndarray:
