@@ -153,6 +153,29 @@ def test_folder_holds_every_output(local_run):
     assert tree.attrs["prior_file"] == GEOMETRY
 
 
+def test_a_stored_run_is_linked_into_the_folder_not_written_again(local_run, tmp_path):
+    """A sampled run kept in ``.runs`` as it finished is that run's file: the report
+    links it under its name instead of writing the NetCDF a second time."""
+    import shutil
+
+    from downwash.results import schema
+    from downwash.sensitivity.report import RUNS_FOLDER, _stored_or_saved
+
+    _, out = local_run
+    tree = load_result(out / "seed-weak.nc")
+    key = tree.attrs[schema.SENSITIVITY_KEY]
+    (tmp_path / RUNS_FOLDER).mkdir()
+    stored = tmp_path / RUNS_FOLDER / f"{key}.nc"
+    shutil.copyfile(out / "seed-weak.nc", stored)
+    path = _stored_or_saved(tree, tmp_path, "seed-weak.nc")
+    assert path.samefile(stored)
+    a, b = posterior_matrix(tree), posterior_matrix(load_result(path))
+    assert a[0] == b[0] and np.array_equal(a[1], b[1])
+    del tree.attrs[schema.SENSITIVITY_KEY]  # not stored: written
+    other = _stored_or_saved(tree, tmp_path, "other.nc")
+    assert not other.samefile(stored) and load_result(other).attrs["prior_file"] == WEAK
+
+
 def test_local_pool_and_dask_give_identical_draws(local_run, dask_run):
     local, lout = local_run
     remote, dout = dask_run

@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -153,7 +154,9 @@ def write_sensitivity(result: SensitivityResult, out: str | Path, *, force: bool
         if schema.IMPORTANCE in tree.children and lab != result.reference:
             # a reweighted run: its weights against the reference's file
             tree = schema.weights_only(tree, names[result.reference])
-        written[lab] = str(save_result(tree, out / names[lab], force=True))
+            written[lab] = str(save_result(tree, out / names[lab], force=True))
+        else:
+            written[lab] = str(_stored_or_saved(tree, out, names[lab]))
     _write_table(result, out / "sensitivity.csv")
     written["table"] = str(out / "sensitivity.csv")
     files = dict(names)
@@ -168,6 +171,30 @@ def write_sensitivity(result: SensitivityResult, out: str | Path, *, force: bool
     write_text_atomic(out / MARKER, json.dumps(result.to_json(written), indent=2))
     shutil.rmtree(out / RUNS_FOLDER, ignore_errors=True)  # the study is whole now
     return written
+
+
+def _stored_or_saved(tree, out: Path, name: str) -> Path:
+    """Write a run's file; a sampled run the study stored already is linked, not written again.
+
+    A sampled run is kept in ``out/.runs`` as soon as it finishes (the resume
+    store, :class:`~downwash.sensitivity.jobs.RunCache`), and that file is the
+    tree as the report writes it: its final name becomes a hard link to it
+    (atomic, through a temporary name), which saves writing each sampled run's
+    NetCDF a second time. Where linking fails (a file system without hard
+    links) or the tree was not stored, it is written.
+    """
+    path = out / name
+    key = tree.attrs.get(schema.SENSITIVITY_KEY)
+    stored = out / RUNS_FOLDER / f"{key}.nc"
+    if key and stored.is_file():
+        try:
+            with atomic_path(path) as tmp:
+                tmp.unlink()
+                os.link(stored, tmp)
+            return path
+        except OSError:
+            pass
+    return save_result(tree, path, force=True)
 
 
 # --------------------------------------------------------------------------

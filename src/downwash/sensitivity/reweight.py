@@ -199,9 +199,10 @@ def importance_weights(tree, reference: PriorSet, prior: PriorSet) -> Reweightin
     SettingsError
         If the pair cannot be reweighted (see :func:`reweight_blocker`).
     """
-    # arviz (and arviz-stats' PSIS) load only when a study reweights
-    import arviz as az
-    from arviz_stats.base import array_stats  # likewise
+    # arviz-stats (ESS, PSIS) loads only when a study reweights; not the arviz meta
+    # package, which imports arviz-plots (about 0.5 s) with it
+    import arviz_stats as az
+    from arviz_stats.base import array_stats
 
     blocker = reweight_blocker(reference, prior)
     if blocker is not None:
