@@ -12,7 +12,11 @@ campaigns whose central 50 % and 90 % posterior intervals of the population
 mean hold the generating mean, against the 99 % binomial band of the nominal
 rate; the population mean's error in its posterior sd (RMS, should be about
 1); for Cm_alpha and Cm_q the ratio of the between-maneuver sd estimate to the
-drawn values' sd. Writes ``benchmarks/results/campaign_calibration.json``.
+drawn values' sd; beside them the error of the exact product of the
+maneuvers' Gaussian approximations with the true between-maneuver sds (what
+stage 2 gives for Gaussian maneuver posteriors) and each maneuver's own error
+in its own sd. Writes ``benchmarks/results/campaign_calibration.json``
+(``--out``).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import platform
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
 from campaign_common import ROOT, SCATTER, campaign_records, maneuvers, sampler_settings
@@ -49,7 +54,35 @@ def one_campaign(k: int, n: int) -> dict:
             drawn = np.std([r.truth[p] for r in records], ddof=1)
             row["between_sd_ratio"] = float(res.run.sd[:, :, i].mean() / drawn)
         out["parameters"][p] = row
+    _reference(out, res, records, base)
     return out
+
+
+def _reference(out: dict, res, records, base: dict) -> None:
+    """What stage 2 is checked against, per pooled derivative, in the run's entry.
+
+    ``gaussian_z``: the population mean's error in sd of the exact product of the
+    maneuvers' Gaussian approximations (their stage-1 draws' mean and covariance)
+    with the true between-maneuver sds, the answer stage 2 would give for
+    Gaussian maneuver posteriors: where both miss alike, the miss is the data's
+    (or chance), not stage 2's. ``stage1_rms_z``: each maneuver's own posterior
+    mean's error in its own sd (RMS over the maneuvers).
+    """
+    pooled = list(res.population.pooled)
+    t = np.diag([SCATTER.get(p, 0.0) ** 2 for p in pooled])
+    info, h, own = np.zeros((len(pooled),) * 2), np.zeros(len(pooled)), []
+    for dr, rec in zip(res.stage1, records, strict=True):
+        mean, cov = dr.pooled.mean(axis=0), np.atleast_2d(np.cov(dr.pooled.T))
+        w = np.linalg.inv(cov + t)
+        info += w
+        h += w @ mean
+        own.append([(mean[i] - rec.truth[p]) / np.sqrt(cov[i, i]) for i, p in enumerate(pooled)])
+    cov = np.linalg.inv(info)
+    mu = cov @ h
+    own = np.sqrt(np.mean(np.square(own), axis=0))
+    for i, p in enumerate(pooled):
+        out["parameters"][p]["gaussian_z"] = float((mu[i] - base[p]) / np.sqrt(cov[i, i]))
+        out["parameters"][p]["stage1_rms_z"] = float(own[i])
 
 
 def band(n: int, level: float) -> list[int]:
@@ -63,7 +96,11 @@ def summary(runs: list[dict]) -> dict:
     for p in runs[0]["parameters"]:
         rows = [r["parameters"][p] for r in runs]
         z = [(r["mean"] - r["truth"]) / r["sd"] for r in rows]
-        entry = {"rms_error_in_sd": float(np.sqrt(np.mean(np.square(z))))}
+        entry = {"rms_error_in_sd": float(np.sqrt(np.mean(np.square(z)))),
+                 "gaussian_rms_error_in_sd": float(np.sqrt(np.mean(np.square(
+                     [r["gaussian_z"] for r in rows])))),
+                 "stage1_rms_z": float(np.sqrt(np.mean(np.square(
+                     [r["stage1_rms_z"] for r in rows]))))}
         for level in (50, 90):
             count = sum(r[f"in_{level}"] for r in rows)
             lo, hi = band(n, level / 100)
@@ -83,6 +120,8 @@ def main() -> None:
     ap.add_argument("--campaigns", type=int, default=20)
     ap.add_argument("--maneuvers", type=int, default=8)
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--out", type=Path,
+                    default=ROOT / "benchmarks" / "results" / "campaign_calibration.json")
     args = ap.parse_args()
     from bench_common import environment, load_average
 
@@ -100,7 +139,7 @@ def main() -> None:
            "campaigns": args.campaigns, "maneuvers": args.maneuvers,
            "stage1_settings": "16 walkers, tau_factor 25", "summary": summary(runs),
            "runs": runs}
-    path = ROOT / "benchmarks" / "results" / "campaign_calibration.json"
+    path = args.out
     path.write_text(json.dumps(out, indent=1) + "\n")
     print(json.dumps(out["summary"], indent=1))
     print(f"wrote {path}")
