@@ -55,6 +55,7 @@ from downwash.cli.sample import prior_path
 from downwash.errors import SettingsError
 from downwash.models import parameter_unit
 from downwash.posterior.run import check_start
+from downwash.posterior.shared import shared_work
 from downwash.priors.files import read_prior_file
 from downwash.priors.nuisances import prior_with_nuisances
 from downwash.records import DownwashWarning
@@ -175,6 +176,7 @@ def _study_cache(args):
     return study_cache(args.out)
 
 
+@shared_work()  # priors of one structure check their start and sample from one fit
 def cmd_sensitivity(args) -> int:
     """Run a prior-sensitivity study or a maneuver sweep and write DIR."""
     priors = _checked_priors(args)

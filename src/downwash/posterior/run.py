@@ -24,7 +24,7 @@ import numpy as np
 
 from downwash.errors import SettingsError
 from downwash.estimation import FitResult, fit, second_optimum
-from downwash.estimation.sandwich_test import ROBUST_LEVEL, SandwichTest, sandwich_test
+from downwash.estimation.sandwich_test import ROBUST_LEVEL, SandwichTest
 from downwash.estimation.starts import SAME_OPTIMUM
 from downwash.likelihood import JointLikelihood, SpectrumLikelihood
 from downwash.likelihood.adjusted import CurvatureAdjustedLikelihood, curvature_matrix
@@ -32,6 +32,7 @@ from downwash.models import ShortPeriodModel
 from downwash.posterior.guide import Guide, importance_pilot
 from downwash.posterior.logpost import LogPosterior, initial_ball
 from downwash.posterior.sampler import SamplerRun, fingerprint, run_sampler
+from downwash.posterior.shared import fit_once, sandwich_once
 from downwash.priors import PriorSet
 from downwash.records import DownwashWarning
 from downwash.spectra.spectrum import Spectrum
@@ -326,7 +327,7 @@ def _adjustment(fit_result: FitResult, robust: str, noise_model: str
     """
     if fit_result.noise_model != noise_model or fit_result.covariance_corrected is None:
         return None, None
-    test = sandwich_test(fit_result)
+    test = sandwich_once(fit_result)
     if robust == "off" or (robust == "auto" and not test.p_value < ROBUST_LEVEL):
         return test, None
     cov = np.asarray(fit_result.covariance, dtype=float)
@@ -381,8 +382,8 @@ def _with_noise_model(spectra: list[Spectrum], model: ShortPeriodModel, prior: P
     gaussian = _free_gaussian(fit_prior, prior)
     if noise_model == "auto" and adjustable:
         if fit_result is None or fit_result.noise_model_reason == "given":
-            fit_result = fit(spectra, model, fixed=prior.fixed, ties=prior.ties,
-                             noise_model="auto", prior=gaussian)
+            fit_result = fit_once(spectra, model, fixed=prior.fixed, ties=prior.ties,
+                                  noise_model="auto", prior=gaussian)
         if fit_result.noise_model != prior.noise_model:
             prior = dataclasses.replace(prior, noise_model=fit_result.noise_model)
         return prior, fit_result
@@ -392,8 +393,8 @@ def _with_noise_model(spectra: list[Spectrum], model: ShortPeriodModel, prior: P
                                 "marginalized noise treatment; the prior samples the noise")
         prior = dataclasses.replace(prior, noise_model=noise_model)
     if fit_result is None:
-        fit_result = fit(spectra, model, fixed=prior.fixed, ties=prior.ties,
-                         noise_model=prior.noise_spec, prior=gaussian)
+        fit_result = fit_once(spectra, model, fixed=prior.fixed, ties=prior.ties,
+                              noise_model=prior.noise_spec, prior=gaussian)
     return prior, fit_result
 
 

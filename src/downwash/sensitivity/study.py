@@ -20,6 +20,7 @@ import numpy as np
 
 from downwash.errors import SettingsError
 from downwash.models import ShortPeriodModel
+from downwash.posterior.shared import shared_work
 from downwash.priors import PriorSet
 from downwash.results import schema
 from downwash.sensitivity.executors import InlineExecutor
@@ -50,6 +51,7 @@ __all__ = ["prior_sensitivity", "record_sweep"]
 log = logging.getLogger(__name__)
 
 
+@shared_work()  # priors of one structure sample from one fit (and its sandwich test)
 def prior_sensitivity(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriodModel,
                       priors: Sequence[PriorSet] | Mapping[str, PriorSet], *,
                       settings: SamplerSettings | None = None, reference: int | str = 0,
