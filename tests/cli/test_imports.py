@@ -1,4 +1,5 @@
-"""What each command imports (issue 15): ``fit`` pays for no plotting, arviz or dask.
+"""What each command imports (issues 15, 27): ``fit`` pays for no plotting, arviz, dask or
+scipy.stats; ``sample`` for no dask, plotting or diagnose package.
 
 Each command runs in a fresh interpreter (``python -c``, through
 ``downwash.cli.main``) and prints the heavy modules it holds when it ends. dask is
@@ -18,7 +19,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-HEAVY = ("matplotlib", "arviz", "arviz_plots", "dask", "distributed")
+HEAVY = ("matplotlib", "arviz", "arviz_plots", "dask", "distributed", "scipy.stats",
+         "downwash.diagnose")
 HAVE_DASK = importlib.util.find_spec("dask") is not None
 
 
@@ -60,7 +62,8 @@ def test_sample_writes_its_result_without_importing_dask_or_plotting(record):
                       str(ROOT / "priors" / "seed-weak.toml"), "--out", str(out), "--overwrite",
                       "--quiet", "--json", "--steps", "300"], record.parent)
     assert out.is_file()
-    assert [m for m in loaded if m in ("dask", "distributed", "matplotlib", "arviz_plots")] == []
+    assert [m for m in loaded if m in ("dask", "distributed", "matplotlib", "arviz_plots",
+                                       "downwash.diagnose")] == []
 
 
 def test_a_result_written_without_dask_reads_back_and_dask_still_imports(tmp_path):

@@ -77,7 +77,6 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from downwash.aircraft import STANDARD_GRAVITY, Aircraft
 from downwash.records.record import Record
@@ -344,6 +343,8 @@ def _fit(relation: _Relation, omega) -> tuple[np.ndarray, np.ndarray, float, flo
     between passes. The cost is ``sum |e|^2/v + log v``: without the log term
     a fit could lower its cost by raising the variance through the scales.
     """
+    from scipy.optimize import least_squares  # 0.25 s: not on every command's import
+
     extra = np.zeros(omega.size)
     p = _start(relation, relation.variance(np.ones(len(relation.linear)), relation.start))
     mask = relation.mask
