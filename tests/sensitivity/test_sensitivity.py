@@ -351,6 +351,11 @@ def test_sweep_over_records(records, tmp_path, capsys):
     assert c["dof"] == 1 and 0 <= c["p_value"] <= 1
     assert (out / "rec1.nc").is_file() and (out / "rec2.nc").is_file()
     assert "Consistency of the maneuvers" in (out / "summary.md").read_text()
+    # each record its own random stream (the consistency test pools them)
+    from downwash.sensitivity.jobs import stream_seed
+
+    seeds = [int(load_result(out / f"rec{i}.nc").attrs["seed"]) for i in (1, 2)]
+    assert seeds == [stream_seed(3, r) for r in records] and seeds[0] != seeds[1]
 
 
 # ------------------------------------------------------------------- the errors

@@ -22,7 +22,6 @@ import concurrent.futures as cf
 import dataclasses
 import json
 import logging
-import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -31,6 +30,7 @@ import numpy as np
 from downwash.campaign.maneuver import Maneuver
 from downwash.results import schema
 from downwash.sensitivity import JobOutput, PosteriorJob, RunCache, SamplerSettings, run_job
+from downwash.sensitivity.jobs import stream_seed
 
 __all__ = ["MIN_STAGE1_ESS", "Stage1Draws", "run_stage1", "stage1_draws"]
 
@@ -99,24 +99,20 @@ class Stage1Draws:
 
 
 def maneuver_seed(seed: int, label: str) -> int:
-    """The seed of one maneuver's stage-1 run: the campaign's seed and the maneuver's label.
+    """The seed of one maneuver's stage-1 run (:func:`~downwash.sensitivity.jobs.stream_seed`).
 
-    Each maneuver's sampler needs its own random stream. With one seed for
+    Each maneuver's sampler needs its own random stream: with one seed for
     all, every run starts its walkers from the same standardised offsets and
-    draws the same proposals, so their Monte Carlo errors (what is left of the
-    start, the walk along a ridge) point the same way in every maneuver and
-    do not average out in the population, whose sd shrinks as one over the
-    root of the number of maneuvers. Measured on 20 simulated campaigns of 50
-    maneuvers (each run's least ESS 1000-3500): giving each maneuver its own
+    draws the same proposals, so their Monte Carlo errors point the same way
+    and do not average out in the population, whose sd shrinks as one over
+    the root of the number of maneuvers. Measured on 20 simulated campaigns of
+    50 maneuvers (each run's least ESS 1000-3500): giving each maneuver its own
     stream moved the population means of the derivatives that do not scatter
-    by 0.13-0.17 of their posterior sd (sd over the campaigns; 0.003-0.006
-    for Cm_alpha and Cm_q, which scatter): the common part of the Monte
-    Carlo error, which no longer adds up. Derived from
-    the label, not the position, so the same maneuver gets the same stream
-    in any campaign it is part of (and a resumed campaign its stored runs).
+    by 0.13-0.17 of their posterior sd (sd over the campaigns; 0.003-0.006 for
+    Cm_alpha and Cm_q, which scatter): the common part of the Monte Carlo
+    error, which no longer adds up.
     """
-    state = np.random.SeedSequence([int(seed), zlib.crc32(label.encode("utf-8"))])
-    return int(state.generate_state(1, dtype=np.uint32)[0])
+    return stream_seed(seed, label)
 
 
 def _job(m: Maneuver, settings: SamplerSettings, command: str | None) -> PosteriorJob:

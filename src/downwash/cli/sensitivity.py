@@ -293,7 +293,9 @@ def add_sensitivity_parser(subparsers) -> None:
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="Dask scheduler address (tcp://host:8786); needs "
                             "pip install 'downwash[dask]'")
-    s.add_argument("--seed", type=seed_type, default=0, help="seed of every run (default 0)")
+    s.add_argument("--seed", type=seed_type, default=0,
+                   help="seed (default 0): every prior's run uses it; with --per-record each "
+                        "record's run has its own stream from it and the record's name")
     s.add_argument("--steps", type=int, default=20000,
                    help="most sampler steps per walker of each run (default 20000)")
     s.add_argument("--walkers", type=int, default=None,

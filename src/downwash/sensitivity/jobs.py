@@ -14,9 +14,12 @@ import math
 import os
 import socket
 import time
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from downwash._version import __version__
 from downwash.errors import RecordError, SettingsError
@@ -171,6 +174,33 @@ def run_job(job: PosteriorJob) -> JobOutput:
     schema.mark_sensitivity_run(tree, path="sampled")
     return JobOutput(label=job.label, tree=tree, wall_time_s=time.perf_counter() - start,
                      worker=worker_name())
+
+
+def stream_seed(seed: int, label: str) -> int:
+    """The sampler seed of one run among several: the study's seed and the run's label.
+
+    Runs whose answers are compared or pooled (a campaign's maneuvers, a
+    maneuver sweep's records, whose consistency test pools them) need
+    independent random streams: with one seed for all, their walkers start
+    from the same standardised offsets and draw the same proposals, so their
+    Monte Carlo errors are common and do not average out (and cancel in the
+    differences a consistency test looks at). Derived from the label, not the
+    run's position, so a run keeps its stream in any study it is part of.
+
+    Parameters
+    ----------
+    seed : int
+        The study's seed.
+    label : str
+        The run's label (a maneuver's name, a record's path).
+
+    Returns
+    -------
+    int
+        A seed in ``[0, 2**32)``.
+    """
+    state = np.random.SeedSequence([int(seed), zlib.crc32(label.encode("utf-8"))])
+    return int(state.generate_state(1, dtype=np.uint32)[0])
 
 
 def job_key(job: PosteriorJob) -> str:

@@ -11,6 +11,7 @@ executor and return a :class:`~downwash.sensitivity.result.SensitivityResult`.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -30,6 +31,7 @@ from downwash.sensitivity.jobs import (
     RunCache,
     SamplerSettings,
     run_job,
+    stream_seed,
     worker_name,
 )
 from downwash.sensitivity.result import RunInfo, SensitivityResult
@@ -266,7 +268,8 @@ def record_sweep(spectra: Mapping[str, Spectrum | Sequence[Spectrum]], model: Sh
     prior : PriorSet
         The prior of every run.
     settings : SamplerSettings, optional
-        Sampler settings (the same seed for every maneuver).
+        Sampler settings; each maneuver samples with its own stream, from the
+        seed and its label (:func:`~downwash.sensitivity.jobs.stream_seed`).
     reference : int or str
         Index or label of the reference maneuver.
     executor : concurrent.futures.Executor, optional
@@ -301,8 +304,11 @@ def record_sweep(spectra: Mapping[str, Spectrum | Sequence[Spectrum]], model: Sh
     ref_label = _pick(reference, labels, "record")
     truth = dict(truth) if truth else None
     prior_by = {lab: prior.for_maneuvers(len(sp)) for lab, sp in items}
+    # a stream per record: the consistency test pools them (stream_seed)
     jobs = [PosteriorJob(label=lab, spectra=sp, model=model, prior=prior_by[lab],
-                         settings=settings, truth=truth, command=command) for lab, sp in items]
+                         settings=dataclasses.replace(settings,
+                                                      seed=stream_seed(settings.seed, lab)),
+                         truth=truth, command=command) for lab, sp in items]
     executor = executor if executor is not None else InlineExecutor()
     done = _wait_all(executor, jobs, on_done, cache=cache)
     trees = {lab: done[lab].tree for lab in labels}
