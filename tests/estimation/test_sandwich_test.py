@@ -133,3 +133,36 @@ def test_ridge_parameters_are_left_out_of_the_statistic():
     test = sandwich_test(res, n_draws=200)
     assert test.tested == off_ridge
     assert test.statistic == pytest.approx(max(test.ratios[n] for n in off_ridge), rel=1e-12)
+
+
+def test_sequential_p_value_stops_in_the_bulk_and_keeps_the_decision():
+    """Besag and Clifford's sequential p-value: on a clean record whose statistic lies in
+    the bulk of its null the simulation stops at the 25th draw reaching it (a quarter of
+    the draws or fewer), its ``h / n`` agrees with the full simulation's p-value within its
+    own sampling error, and it cannot fall below the level; where the test rejects (a
+    turbulent record fitted white) every draw is made and the p-value is the full one."""
+    from downwash.estimation.sandwich_test import (
+        SANDWICH_DRAWS,
+        SEQUENTIAL_EXCEEDANCES,
+        _null_statistics,
+    )
+
+    stopped = 0
+    for seed in (2, 3, 4, 5):
+        res = _fit(seed=seed)
+        test = sandwich_test(res)
+        full = _null_statistics(res, np.isin(res.free, test.tested), SANDWICH_DRAWS,
+                                np.random.default_rng(0))
+        p_full = (1 + np.count_nonzero(full >= test.statistic)) / (1 + full.size)
+        if test.n_draws < SANDWICH_DRAWS:
+            stopped += 1
+            assert test.p_value >= SEQUENTIAL_EXCEEDANCES / SANDWICH_DRAWS > ROBUST_LEVEL
+            # the estimator's relative sd is about 1 / sqrt(h) = 0.2
+            assert abs(test.p_value - p_full) < 3 * p_full / np.sqrt(SEQUENTIAL_EXCEEDANCES), (
+                test.p_value, p_full, test.n_draws)
+        else:
+            assert test.p_value == p_full
+        assert (test.p_value < ROBUST_LEVEL) == (p_full < ROBUST_LEVEL)
+    assert stopped >= 2  # clean records mostly stop early (a real test of the path)
+    rejected = sandwich_test(_fit(seed=0, turbulence="moderate"))
+    assert rejected.n_draws == SANDWICH_DRAWS and rejected.p_value < ROBUST_LEVEL

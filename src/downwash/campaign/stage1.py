@@ -32,7 +32,7 @@ from downwash.results import schema
 from downwash.sensitivity import JobOutput, PosteriorJob, RunCache, SamplerSettings, run_job
 from downwash.sensitivity.jobs import stream_seed
 
-__all__ = ["MIN_STAGE1_ESS", "Stage1Draws", "run_stage1", "stage1_draws"]
+__all__ = ["MIN_STAGE1_ESS", "Stage1Draws", "maneuver_seed", "run_stage1", "stage1_draws"]
 
 log = logging.getLogger(__name__)
 

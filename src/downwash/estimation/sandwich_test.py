@@ -24,11 +24,12 @@ correlated model), and each draw's statistic taken from its own Cramér-Rao
 covariance, leverage and sandwich (:func:`~downwash.estimation.information.
 score_operators`, :func:`~downwash.estimation.information.cluster_meats`). The
 p-value is ``(1 + count) / (1 + draws)`` of the draws whose statistic reaches
-the observed one; the draws are seeded, so the same fit gives the same
-p-value. Left out of the simulation: the two profiled end states per
-maneuver (two real degrees of freedom among hundreds), the model's curvature
-in its parameters, and the noise-level term a coloured model's information
-carries.
+the observed one, or Besag and Clifford's sequential ``h / n`` where the
+simulation stops at the ``h``-th such draw (:data:`SEQUENTIAL_EXCEEDANCES`);
+the draws are seeded, so the same fit gives the same p-value. Left out of the
+simulation: the two profiled end states per maneuver (two real degrees of
+freedom among hundreds), the model's curvature in its parameters, and the
+noise-level term a coloured model's information carries.
 
 Measured (``tests/estimation/test_sandwich_test.py``, ``benchmarks/sandwich_test.py``):
 over 120 refits of records flown from one aircraft with white noise, the
@@ -53,8 +54,8 @@ from downwash.estimation.information import (
 )
 from downwash.estimation.result import FitResult
 
-__all__ = ["RIDGE_CORRELATION", "ROBUST_LEVEL", "SANDWICH_DRAWS", "SandwichTest",
-           "adjustment_sentence", "sandwich_test"]
+__all__ = ["RIDGE_CORRELATION", "ROBUST_LEVEL", "SANDWICH_DRAWS", "SEQUENTIAL_EXCEEDANCES",
+           "SandwichTest", "adjustment_sentence", "sandwich_test"]
 
 RIDGE_CORRELATION = 0.99
 """Multiple correlation above which a parameter does not take part in the statistic."""
@@ -68,7 +69,19 @@ clean records of the seed aircraft, and the statistic's null median ranged
 1.18-1.61 between records)."""
 
 SANDWICH_DRAWS = 1000
-"""Simulated residuals behind the p-value (resolution 0.001)."""
+"""Most simulated residuals behind the p-value (resolution 0.001)."""
+
+SEQUENTIAL_EXCEEDANCES = 25
+"""Simulated statistics reaching the observed one after which the simulation stops.
+
+Besag and Clifford's (1991) sequential Monte Carlo p-value: the draws stop at
+the ``h``-th one whose statistic reaches the observed one, at draw ``n``, and
+the p-value is ``h / n`` (valid: never below the exact one in distribution);
+without ``h`` such draws in :data:`SANDWICH_DRAWS` it is the full simulation's.
+A p-value it stops early for is at least ``h / SANDWICH_DRAWS`` = 0.025, above
+:data:`ROBUST_LEVEL`, so the decision is the full simulation's; on a record
+whose statistic lies in the bulk of its null (most clean records) it stops
+after the first chunk of 250 draws, a quarter of the work."""
 
 
 @dataclass(frozen=True)
@@ -90,7 +103,8 @@ class SandwichTest:
     null_quantiles : tuple of float
         The statistic's simulated 50, 95 and 99 % quantiles.
     n_draws : int
-        Simulated residuals.
+        Simulated residuals (fewer than asked where the simulation stopped early:
+        :data:`SEQUENTIAL_EXCEEDANCES`).
     """
 
     ratios: dict[str, float]
@@ -136,23 +150,39 @@ def sandwich_test(fit_result: FitResult, *, n_draws: int = SANDWICH_DRAWS,
     if not tested:
         return SandwichTest(table, (), nan, nan, (nan, nan, nan), 0)
     statistic = float(np.max(ratios[keep]))
-    null = _null_statistics(fit_result, keep, n_draws, np.random.default_rng(seed))
-    p_value = float((1 + np.count_nonzero(null >= statistic)) / (1 + null.size))
+    null = _null_statistics(fit_result, keep, n_draws, np.random.default_rng(seed),
+                            statistic=statistic)
+    reached = np.flatnonzero(null >= statistic)
+    if null.size < n_draws:  # stopped at the h-th draw reaching it (SEQUENTIAL_EXCEEDANCES)
+        p_value = SEQUENTIAL_EXCEEDANCES / float(reached[SEQUENTIAL_EXCEEDANCES - 1] + 1)
+    else:
+        p_value = float((1 + reached.size) / (1 + null.size))
     q = tuple(float(v) for v in np.quantile(null, [0.5, 0.95, 0.99]))
-    return SandwichTest(table, tested, statistic, p_value, q, int(n_draws))
+    return SandwichTest(table, tested, statistic, p_value, q, int(null.size))
 
 
 def _null_statistics(fit_result: FitResult, keep: np.ndarray, n_draws: int,
-                     rng: np.random.Generator, chunk: int = 250) -> np.ndarray:
-    """The statistic of ``n_draws`` records' residuals simulated under the fit's noise model."""
+                     rng: np.random.Generator, chunk: int = 250,
+                     statistic: float | None = None) -> np.ndarray:
+    """The statistic of up to ``n_draws`` records' residuals simulated under the fit's noise model.
+
+    With ``statistic``, the chunks stop once :data:`SEQUENTIAL_EXCEEDANCES`
+    draws have reached it (the draws made are returned, in order).
+    """
     liks, x = fit_result.likelihoods, np.asarray(fit_result.estimates, dtype=float)
     jacs = prediction_jacobian(liks, fit_result.parameter_map, x, derivative_steps(x))
     white = [lk.noise_model.whiten(j) for j, lk in zip(jacs, liks, strict=True)]
     groups = [(lk.noise_model.band_of, lk.noise_model.correlated) for lk in liks]
     precision = (np.zeros(x.size) if fit_result.prior_precision is None
                  else np.asarray(fit_result.prior_precision, dtype=float))
-    out = [_chunk_statistics(white, groups, keep, min(chunk, n_draws - start), rng, precision)
-           for start in range(0, n_draws, chunk)]
+    out, reached = [], 0
+    for start in range(0, n_draws, chunk):
+        out.append(_chunk_statistics(white, groups, keep, min(chunk, n_draws - start), rng,
+                                     precision))
+        if statistic is not None:
+            reached += int(np.count_nonzero(out[-1] >= statistic))
+            if reached >= SEQUENTIAL_EXCEEDANCES:
+                break
     return np.concatenate(out)
 
 

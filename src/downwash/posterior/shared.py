@@ -20,6 +20,9 @@ import contextlib
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+from downwash.estimation import fit
+from downwash.estimation.sandwich_test import sandwich_test
+
 __all__ = ["shared_work"]
 
 _KEPT = 8
@@ -68,14 +71,10 @@ def _frozen(mapping: Any) -> Any:
 
 def fit_once(spectra: Sequence[Any], model: Any, **settings: Any):
     """:func:`~downwash.estimation.fit` of ``spectra`` and ``model``, made once per block."""
-    from downwash.estimation import fit
-
     key = tuple(sorted((k, _frozen(v)) for k, v in settings.items()))
     return _once("fit", (model, *spectra), key, lambda: fit(list(spectra), model, **settings))
 
 
 def sandwich_once(fit_result: Any):
     """:func:`~downwash.estimation.sandwich_test.sandwich_test` of a fit, made once per block."""
-    from downwash.estimation.sandwich_test import sandwich_test
-
     return _once("test", (fit_result,), None, lambda: sandwich_test(fit_result))

@@ -32,7 +32,7 @@ from downwash.results import load_result, save_result, schema
 from downwash.spectra.spectrum import Spectrum
 
 __all__ = ["JobOutput", "PosteriorJob", "RunCache", "SamplerSettings", "job_key", "run_job",
-           "worker_name"]
+           "stream_seed", "worker_name"]
 
 log = logging.getLogger(__name__)
 

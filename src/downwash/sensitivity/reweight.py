@@ -199,10 +199,9 @@ def importance_weights(tree, reference: PriorSet, prior: PriorSet) -> Reweightin
     SettingsError
         If the pair cannot be reweighted (see :func:`reweight_blocker`).
     """
-    # arviz-stats (ESS, PSIS) loads only when a study reweights; not the arviz meta
-    # package, which imports arviz-plots (about 0.5 s) with it
-    import arviz_stats as az
-    from arviz_stats.base import array_stats
+    # not the arviz meta package, which imports arviz-plots (about 0.5 s) with it
+    import arviz_stats as az  # ESS: loads only when a study reweights
+    from arviz_stats.base import array_stats  # PSIS: likewise
 
     blocker = reweight_blocker(reference, prior)
     if blocker is not None:
