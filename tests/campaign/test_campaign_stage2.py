@@ -109,3 +109,54 @@ def test_same_seed_same_chain():
     np.testing.assert_array_equal(a.beta, b.beta)
     np.testing.assert_array_equal(a.phi, b.phi)
     np.testing.assert_array_equal(a.index, b.index)
+
+
+def _draws_nd(y: np.ndarray, s: np.ndarray, n: int, rng) -> list[Stage1Draws]:
+    """Independent Gaussian draws of several pooled parameters per maneuver (``y``: (M, d))."""
+    out = []
+    names = [f"P{j}" for j in range(y.shape[1])]
+    for m, (ym, sm) in enumerate(zip(y, s, strict=True)):
+        phi = ym + sm * rng.standard_normal((n, ym.size))
+        out.append(Stage1Draws(label=f"m{m}", names=names, values=phi,
+                               log_likelihood=np.zeros(n), log_prior_pooled=np.full(n, -3.0),
+                               pooled=phi, ess=dict.fromkeys(names, float(n)), converged=True,
+                               tree=None, wall_time_s=0.0, stored=False))
+    return out
+
+
+def test_many_maneuvers_without_scatter_widen_their_kernels(monkeypatch):
+    """Sixty maneuvers, four pooled parameters that do not scatter, 400 draws each: with
+    Silverman's bandwidth few kernels carry each maneuver where the population holds it
+    (least importance ESS 3.7: the campaign would warn); the warm-up widens them (least
+    41.5) and the population stays as near the normal-normal model's answer as before
+    (by quadrature, parameter by parameter, from the draws' own moments: measured 0.06-0.33
+    of the posterior sd off, Silverman's alone 0.08-0.34; the chains' Monte Carlo error
+    0.03), its sd within 15 % (measured at most 6 % too wide, Silverman's 12 %)."""
+    import downwash.campaign.gibbs as gibbs
+    from downwash.campaign.summary import MIN_IMPORTANCE_ESS
+
+    rng = np.random.default_rng(11)
+    m, d = 60, 4
+    s = rng.uniform(0.05, 0.15, (m, d))
+    y = 1.0 + s * rng.standard_normal((m, d))
+    names = tuple(f"P{j}" for j in range(d))
+    X = np.ones((m, 1))
+    pop = Population(pooled=names, nuisance=(), priors={
+        p: PopulationPrior(p, "HalfNormal", 0.3) for p in names}, by=(), reference={}, design=X)
+    draws = _draws_nd(y, s, 400, rng)
+    settings = GibbsSettings(chains=4, warmup=100, iterations=1200, max_iterations=1200,
+                             max_draws=400, seed=4)
+    run = run_gibbs(draws, pop, settings)
+    monkeypatch.setattr(gibbs, "KISH_TARGET", 0.0)  # Silverman's alone, for comparison
+    thin = run_gibbs(draws, pop, settings)
+    assert np.min(thin.importance_ess) < MIN_IMPORTANCE_ESS  # the problem is there
+    assert np.min(run.importance_ess) >= MIN_IMPORTANCE_ESS
+    assert np.all(run.bandwidth >= thin.bandwidth) and np.any(run.bandwidth > thin.bandwidth)
+    ybar = np.array([dr.pooled.mean(axis=0) for dr in draws])  # the draws' own moments
+    sbar = np.array([dr.pooled.std(axis=0, ddof=1) for dr in draws])
+    for j, p in enumerate(names):
+        _, (e_b, sd_b) = _quadrature(ybar[:, j], sbar[:, j], X, 0.3)
+        for r in (run, thin):
+            beta = r.beta[..., j, 0].ravel()
+            assert beta.mean() == pytest.approx(e_b[0], abs=0.5 * sd_b[0]), p
+            assert beta.std() == pytest.approx(sd_b[0], rel=0.15), p

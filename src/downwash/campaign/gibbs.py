@@ -78,6 +78,26 @@ RHAT_MAX = 1.01
 MIN_ESS = 400.0
 """Least bulk effective sample size of a population quantity for convergence."""
 
+KISH_TARGET = 50.0
+"""Kernels that should carry each maneuver's conditional (Kish size); fewer: wider kernels.
+
+Where a derivative does not scatter, the population holds every maneuver
+near one point, ever nearer as maneuvers are added (its sd shrinks as one
+over their root), and with Silverman's bandwidth a handful of kernels carry
+each maneuver there: at 50 seed maneuvers the least Kish size was 1-20 and
+the campaign warned on most maneuvers. Wider kernels (towards the Gaussian
+of the draws' mean and covariance, which the shrinkage keeps) smooth the
+density where it is evaluated. Measured on forty simulated campaigns of 50
+maneuvers (benchmarks/RESULTS.md): the least importance ESS of a campaign went
+from 1.4-21 to 32 or more, the population means' calibration stayed (RMS error
+0.88-1.16 of their sd against 0.92-1.17), stage 2 took 31.3 s against 30.6 s."""
+
+MAX_BANDWIDTH = 0.95
+"""Largest kernel bandwidth (1 would put every kernel at the draws' mean)."""
+
+WIDEN_ROUNDS = 2
+"""Most warm-up blocks run again after widening kernels."""
+
 
 @dataclass(frozen=True)
 class GibbsSettings:
@@ -211,19 +231,42 @@ class _Sampler:
         self.kern = np.zeros((self.n_m, n_max, d))
         self.lp1 = np.full((self.n_m, n_max), np.inf)   # padding: weight 0
         self.h_cov = np.empty((self.n_m, d, d))
+        self.h_inv = np.empty((self.n_m, d, d))
         self.bandwidth = np.empty(self.n_m)
+        self._draws = []
         for m, (dr, sel) in enumerate(zip(draws, self.select, strict=True)):
             n_eff = max(2.0, min(dr.ess.values()))
-            h = min(0.9, (4.0 / (d + 2)) ** (1.0 / (d + 4)) * n_eff ** (-1.0 / (d + 4)))
-            mean = dr.pooled.mean(axis=0)
             cov = np.cov(dr.pooled.T).reshape(d, d)
             cov += np.diag(1e-12 * np.maximum(np.diag(cov), 1e-300))
-            shrink = np.sqrt(1.0 - h * h)
-            self.kern[m, :sel.size] = shrink * dr.pooled[sel] + (1.0 - shrink) * mean
+            self._draws.append((dr.pooled[sel], dr.pooled.mean(axis=0), cov))
             self.lp1[m, :sel.size] = dr.log_prior_pooled[sel]
-            self.h_cov[m] = h * h * cov
-            self.bandwidth[m] = h
-        self.h_inv = np.linalg.inv(self.h_cov)
+            self.set_bandwidth(m, min(0.9, (4.0 / (d + 2)) ** (1.0 / (d + 4))
+                                      * n_eff ** (-1.0 / (d + 4))))
+
+    def set_bandwidth(self, m: int, h: float) -> None:
+        """Maneuver ``m``'s kernels with bandwidth ``h`` (West's shrinkage, its draws' moments)."""
+        chosen, mean, cov = self._draws[m]
+        shrink = np.sqrt(1.0 - h * h)
+        self.kern[m, :chosen.shape[0]] = shrink * chosen + (1.0 - shrink) * mean
+        self.h_cov[m] = h * h * cov
+        self.h_inv[m] = np.linalg.inv(self.h_cov[m])
+        self.bandwidth[m] = h
+
+    def widen(self, kish: np.ndarray) -> bool:
+        """Widen the kernels of the maneuvers fewer than :data:`KISH_TARGET` kernels carry.
+
+        ``kish``: each maneuver's Kish size over the last sweeps. The
+        bandwidth grows by ``(target / kish) ** (1 / 3)`` (the kernels within
+        reach of a point grow about as ``h ** d0``, ``d0`` the derivatives
+        that do not scatter; three of the seed campaigns' six), at most to
+        :data:`MAX_BANDWIDTH`. Returns whether any changed.
+        """
+        target = np.minimum(KISH_TARGET, 0.25 * self.counts)
+        low = (kish < target) & (self.bandwidth < MAX_BANDWIDTH)
+        for m in np.flatnonzero(low):
+            factor = (target[m] / max(kish[m], 1.0)) ** (1.0 / 3.0)
+            self.set_bandwidth(int(m), float(min(MAX_BANDWIDTH, self.bandwidth[m] * factor)))
+        return bool(low.any())
 
     def _start(self, draws: Sequence[Stage1Draws]) -> None:
         """Overdispersed starts: each chain's kernels drawn at random, its population from them."""
@@ -425,16 +468,27 @@ def _diagnostics(beta: np.ndarray, sd: np.ndarray, population: Population
 
 
 def _warm_up(s: _Sampler, sweeps: int) -> None:
-    """Run the warm-up sweeps, then set the slice widths.
+    """Run the warm-up sweeps, widening thin kernels, then set the slice widths.
 
-    Each width is twice the spread of ``log tau`` over the second half of the
-    warm-up, fixed afterwards (the kept chain is one fixed kernel's).
+    After the block of ``sweeps`` the maneuvers whose conditional is carried
+    by fewer than :data:`KISH_TARGET` kernels (median Kish size over the
+    block's second half) get wider kernels (:meth:`_Sampler.widen`) and a
+    block half as long follows, at most :data:`WIDEN_ROUNDS` times. Each slice width
+    is then twice the spread of ``log tau`` over the last block's second half.
+    Both are fixed afterwards: the kept chain samples one fixed kernel
+    density's joint posterior.
     """
-    u = []
-    for n in range(sweeps):
-        s.sweep()
-        if n >= sweeps // 2:
-            u.append(np.log(s.tau))
+    for round_ in range(WIDEN_ROUNDS + 1):
+        u, kish = [], []
+        block = sweeps if round_ == 0 else max(20, sweeps // 2)
+        for n in range(block):
+            s.sweep()
+            if n >= block // 2:
+                u.append(np.log(s.tau))
+                kish.append(s.kish())
+        if not kish or round_ == WIDEN_ROUNDS or not s.widen(
+                np.median(np.concatenate(kish), axis=0)):
+            break
     if len(u) > 10:
         spread = np.std(np.concatenate(u), axis=0)
         s.width = np.clip(2.0 * spread, 0.05, 5.0)
