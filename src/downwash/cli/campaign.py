@@ -220,7 +220,9 @@ def add_campaign_parser(subparsers) -> None:
     c.add_argument("--iterations", type=int, default=1000,
                    help="sweeps per chain of the population sampler, doubled until converged "
                         "up to 8 x (default 1000)")
-    c.add_argument("--seed", type=seed_type, default=0, help="seed (default 0)")
+    c.add_argument("--seed", type=seed_type, default=0,
+                   help="seed (default 0): stage 2's, and with each maneuver's name the "
+                        "stream of its stage-1 run")
     c.add_argument("--drop-nan", action="store_true",
                    help="drop NaN rows when the sampling stays even")
     c.add_argument("--force", action="store_true",
