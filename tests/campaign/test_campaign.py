@@ -77,13 +77,13 @@ def test_each_maneuver_samples_with_its_own_stream(repeats):
     """One seed for all would start every maneuver's walkers from the same offsets, so
     their Monte Carlo errors would not average out in the population; each run's seed
     comes from the campaign's and the maneuver's label (not its position)."""
-    from downwash.campaign.stage1 import maneuver_seed
+    from downwash.sensitivity.jobs import stream_seed
 
     result, _ = repeats
     seeds = [int(dr.tree.attrs["seed"]) for dr in result.stage1]
-    assert seeds == [maneuver_seed(1, f"m{i}") for i in range(8)]
+    assert seeds == [stream_seed(1, f"m{i}") for i in range(8)]
     assert len(set(seeds)) == 8
-    assert maneuver_seed(1, "m3") == maneuver_seed(1, "m3") != maneuver_seed(2, "m3")
+    assert stream_seed(1, "m3") == stream_seed(1, "m3") != stream_seed(2, "m3")
 
 
 @pytest.mark.slow

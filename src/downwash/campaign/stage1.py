@@ -32,7 +32,7 @@ from downwash.results import schema
 from downwash.sensitivity import JobOutput, PosteriorJob, RunCache, SamplerSettings, run_job
 from downwash.sensitivity.jobs import stream_seed
 
-__all__ = ["MIN_STAGE1_ESS", "Stage1Draws", "maneuver_seed", "run_stage1", "stage1_draws"]
+__all__ = ["MIN_STAGE1_ESS", "Stage1Draws", "run_stage1", "stage1_draws"]
 
 log = logging.getLogger(__name__)
 
@@ -98,27 +98,10 @@ class Stage1Draws:
         return self.values[:, self.names.index(name)]
 
 
-def maneuver_seed(seed: int, label: str) -> int:
-    """The seed of one maneuver's stage-1 run (:func:`~downwash.sensitivity.jobs.stream_seed`).
-
-    Each maneuver's sampler needs its own random stream: with one seed for
-    all, every run starts its walkers from the same standardised offsets and
-    draws the same proposals, so their Monte Carlo errors point the same way
-    and do not average out in the population, whose sd shrinks as one over
-    the root of the number of maneuvers. Measured on 20 simulated campaigns of
-    50 maneuvers (each run's least ESS 1000-3500): giving each maneuver its own
-    stream moved the population means of the derivatives that do not scatter
-    by 0.13-0.17 of their posterior sd (sd over the campaigns; 0.003-0.006 for
-    Cm_alpha and Cm_q, which scatter): the common part of the Monte Carlo
-    error, which no longer adds up.
-    """
-    return stream_seed(seed, label)
-
-
 def _job(m: Maneuver, settings: SamplerSettings, command: str | None) -> PosteriorJob:
     """The maneuver's run: its own model, prior, seed and start-fit priors of its nuisances."""
     settings = dataclasses.replace(settings, fit_prior=m.fit_prior,
-                                   seed=maneuver_seed(settings.seed, m.label))
+                                   seed=stream_seed(settings.seed, m.label))
     return PosteriorJob(label=m.label, spectra=(m.spectrum,), model=m.model, prior=m.prior,
                         settings=settings, truth=m.truth, command=command)
 

@@ -184,8 +184,13 @@ def stream_seed(seed: int, label: str) -> int:
     independent random streams: with one seed for all, their walkers start
     from the same standardised offsets and draw the same proposals, so their
     Monte Carlo errors are common and do not average out (and cancel in the
-    differences a consistency test looks at). Derived from the label, not the
-    run's position, so a run keeps its stream in any study it is part of.
+    differences a consistency test looks at). Measured on 20 simulated
+    campaigns of 50 maneuvers (each run's least ESS 1000-3500): a stream per
+    maneuver moved the population means of the derivatives that do not
+    scatter by 0.13-0.17 of their posterior sd (sd over the campaigns;
+    0.003-0.006 for Cm_alpha and Cm_q, which scatter), the common part of the
+    Monte Carlo error, which no longer adds up. Derived from the label, not
+    the run's position, so a run keeps its stream in any study it is part of.
 
     Parameters
     ----------
