@@ -686,7 +686,8 @@ def measure(record: Record) -> dict[str, dict]:
     return out
 
 
-def measure_nuisances(record: Record, *, max_steps: int = 20000) -> dict[str, dict]:
+def measure_nuisances(record: Record, *, max_steps: int = 20000,
+                      dynamic_pressure: bool = False) -> dict[str, dict]:
     """Issue 23's measure: ``sample`` and ``diagnose`` with their defaults, the data
     system's nuisances marginalised (the same builder's priors).
 
@@ -697,6 +698,7 @@ def measure_nuisances(record: Record, *, max_steps: int = 20000) -> dict[str, di
     import time
 
     from downwash.checks import check_record
+    from downwash.estimation.dynamic_pressure import pressure_conditioned, wants_conditioning
     from downwash.posterior.run import sample_posterior
     from downwash.priors import default_prior_text
     from downwash.priors.nuisances import data_system_nuisances, prior_with_nuisances
@@ -704,7 +706,8 @@ def measure_nuisances(record: Record, *, max_steps: int = 20000) -> dict[str, di
     truth = record.truth
     model = build_model("quasi-steady", record.aircraft, record.flight)
     start = time.perf_counter()
-    result = diagnose([record], model="quasi-steady")
+    result = diagnose([record], model="quasi-steady",
+                      dynamic_pressure="auto" if dynamic_pressure else "off")
     out = {"diagnose": {"misses": misses(result.data["final"]["estimates"], truth),
                         "marginalised": {p: v for e in result.data.get("marginalised", {})
                                          .get("effects", []) for p, v in e["parameters"].items()
@@ -717,7 +720,10 @@ def measure_nuisances(record: Record, *, max_steps: int = 20000) -> dict[str, di
     extended, prior = prior_with_nuisances(default_prior_text(model), "default", model,
                                            nuisances, aircraft=record.aircraft,
                                            outputs=model.outputs)
-    run = sample_posterior(record_spectrum(record), extended, prior, seed=0,
+    spectra = [record_spectrum(record)]
+    if dynamic_pressure and wants_conditioning([record]):  # as the CLI's setup does
+        _, spectra, _ = pressure_conditioned([record], spectra, model)
+    run = sample_posterior(spectra, extended, prior, seed=0,
                            max_steps=max_steps, noise_model="auto", robust="auto",
                            fit_prior=nuisances.gaussian(extended))
     post = run.tree["posterior"]
@@ -760,6 +766,9 @@ def main(argv=None) -> int:
     parser.add_argument("--nuisances", action="store_true",
                         help="issue 23: the skewed cases (SKEWED_CASES), measured by sample "
                              "and diagnose with the data system marginalised")
+    parser.add_argument("--dynamic-pressure", action="store_true",
+                        help="with --nuisances: condition the records for the dynamic "
+                             "pressure first, as --dynamic-pressure auto does")
     args = parser.parse_args(argv)
     pool = SKEWED_CASES if args.nuisances else CASES
     cases = [c for c in pool if args.only is None or c.name in args.only]
@@ -768,7 +777,7 @@ def main(argv=None) -> int:
     if args.tests is not None:
         write_committed(args.outdir, args.tests)
     if args.nuisances and args.measure:
-        return _measure_nuisances(args.outdir, cases)
+        return _measure_nuisances(args.outdir, cases, args.dynamic_pressure)
     if not args.measure:
         return 0
     results = {}
@@ -787,12 +796,12 @@ def main(argv=None) -> int:
     return 0
 
 
-def _measure_nuisances(outdir: Path, cases) -> int:
+def _measure_nuisances(outdir: Path, cases, dynamic_pressure: bool = False) -> int:
     """Run :func:`measure_nuisances` on every case; print coverage and RMS z of the Cm."""
     results = {}
     for case in cases:
         record = read_record(outdir / f"{case.name}.csv")
-        results[case.name] = measure_nuisances(record)
+        results[case.name] = measure_nuisances(record, dynamic_pressure=dynamic_pressure)
         print(case.name, json.dumps(results[case.name]), flush=True)
     (outdir / "measured_nuisances.json").write_text(json.dumps(results, indent=1) + "\n",
                                                     encoding="utf-8")

@@ -35,6 +35,7 @@ from downwash.cli.options import (
     RECORD_HELP,
     add_aircraft_option,
     add_band_options,
+    add_dynamic_pressure_option,
     add_model_option,
     add_out_option,
     add_outputs_option,
@@ -47,7 +48,7 @@ from downwash.cli.options import (
     resume_command,
 )
 from downwash.errors import RecordError, SettingsError
-from downwash.estimation.drift import BIAS, fit_with_drift, named_drifts, spectra_of
+from downwash.estimation.drift import BIAS, fit_with_drift, named_drifts, spectra_of, without_bias
 from downwash.models import (
     OUTPUTS,
     ShortPeriodModel,
@@ -75,6 +76,7 @@ __all__ = [
     "TABLE_WIDTH",
     "add_aircraft_option",
     "add_band_options",
+    "add_dynamic_pressure_option",
     "add_model_option",
     "add_out_option",
     "add_outputs_option",
@@ -599,6 +601,9 @@ class Setup:
         The model as asked for (``...+bias`` kept).
     drift : dict
         ``drift_<output>[maneuver] -> (rate, standard error)``; empty without ``bias``.
+    dynamic_pressure : dict
+        What :func:`~downwash.estimation.dynamic_pressure.pressure_conditioned`
+        did (its ``to_json``); empty where the records were not conditioned.
     """
 
     model: ShortPeriodModel
@@ -607,15 +612,20 @@ class Setup:
     records: list[Record]
     name: str
     drift: dict[str, tuple[float, float]] = field(default_factory=dict)
+    dynamic_pressure: dict = field(default_factory=dict)
 
 
 def setup_model(records: Sequence[Record], name: str, aircraft: Aircraft,
                 flight: FlightCondition, band: tuple[float, float] | None,
                 fixed: Mapping[str, float] | None = None,
-                outputs: Sequence[str] | None = None) -> Setup:
-    """Build the model ``name`` for the records; estimate and remove drifts for ``+bias``.
+                outputs: Sequence[str] | None = None, dynamic_pressure: str = "off") -> Setup:
+    """Build the model ``name`` for the records; condition them; remove drifts for ``+bias``.
 
-    The drifts are estimated as ``diagnose`` does
+    With ``dynamic_pressure="auto"`` and every record measuring airspeed, the
+    dynamic pressure's change over the maneuver is conditioned out first, with
+    a fit of the model
+    (:func:`downwash.estimation.dynamic_pressure.pressure_conditioned`). The
+    drifts are estimated as ``diagnose`` does
     (:func:`downwash.estimation.drift.fit_with_drift`: weighted least squares
     alternated with the maximum-likelihood fit of the rest of the model) on one
     band for all records (``band``, else the band the records' own bands
@@ -630,8 +640,18 @@ def setup_model(records: Sequence[Record], name: str, aircraft: Aircraft,
     spectra, outputs = common_spectra(records, band, extra_outputs(name, aircraft, flight),
                                       only=outputs)
     model = build_model(name, aircraft, flight, outputs=outputs)
+    pressure = {}
+    if dynamic_pressure == "auto" and all("airspeed" in r.channels for r in records):
+        # the conditioning flies the model with the simulation stage (its package loads
+        # scipy.stats): only a run that asks for it imports them
+        from downwash.estimation.dynamic_pressure import pressure_conditioned
+
+        with numerical_failure("the fit for the dynamic pressure's conditioning"):
+            records, spectra, done = pressure_conditioned(records, spectra, without_bias(model),
+                                                          fixed)
+        pressure = done.to_json()
     if BIAS not in model.effect_names:
-        return Setup(model, spectra, outputs, list(records), model.name)
+        return Setup(model, spectra, outputs, list(records), model.name, dynamic_pressure=pressure)
     if band is None:
         band = (max(s.band[0] for s in spectra), min(s.band[1] for s in spectra))
         if band[0] >= band[1]:
@@ -640,4 +660,4 @@ def setup_model(records: Sequence[Record], name: str, aircraft: Aircraft,
     with numerical_failure("the fit of the drifts (bias)"):
         state = fit_with_drift(records, model, band, outputs, fixed, spectra)
     return Setup(state.model, state.spectra, outputs, state.records,
-                 f"{state.model.name}+{BIAS}", named_drifts(state))
+                 f"{state.model.name}+{BIAS}", named_drifts(state), pressure)

@@ -20,6 +20,7 @@ from downwash.cli.common import (
     OUTPUTS_TEXT,
     TABLE_WIDTH,
     add_aircraft_option,
+    add_dynamic_pressure_option,
     add_model_option,
     add_out_option,
     add_overwrite_option,
@@ -270,7 +271,8 @@ def _cmd_each(args, records, quiet: bool, progress) -> int:
                            band=tuple(args.band) if args.band else None,
                            outputs=_parse_outputs(args.outputs), fixed=parse_fix(args.fix),
                            max_steps=args.max_effects, progress=None if quiet else progress,
-                           noise_model=args.noise_model)
+                           noise_model=args.noise_model,
+                           dynamic_pressure=args.dynamic_pressure)
     if args.out is not None:
         files = write_consistency_folder(result, args.out, force=args.overwrite,
                                          inputs=args.records)
@@ -303,7 +305,8 @@ def cmd_diagnose(args) -> int:
                       validate=validate, max_steps=args.max_effects,
                       progress=None if quiet else progress, noise_model=args.noise_model,
                       data_system=(DataSystemNuisances(notes=("--nuisances none",))
-                                   if args.nuisances == "none" else None))
+                                   if args.nuisances == "none" else None),
+                      dynamic_pressure=args.dynamic_pressure)
     if args.posterior:
         if not quiet:
             progress("sampling the baseline and final posteriors for PSIS-LOO")
@@ -358,6 +361,7 @@ def add_diagnose_parser(subparsers) -> None:
                         "white noise")
     d.add_argument("--nuisances", default="auto", choices=NUISANCE_CHOICES,
                    help="the final answer: " + NUISANCE_HELP)
+    add_dynamic_pressure_option(d)
     d.add_argument("--each", action="store_true",
                    help="close each maneuver on its own (same settings) and report the "
                         "consistency of the final estimates: differences in combined "

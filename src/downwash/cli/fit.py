@@ -13,6 +13,7 @@ from downwash.cli.common import (
     RECORD_HELP,
     add_aircraft_option,
     add_band_options,
+    add_dynamic_pressure_option,
     add_model_option,
     add_outputs_option,
     aircraft_for,
@@ -45,7 +46,7 @@ def cmd_fit(args) -> int:
     fixed = parse_fix(args.fix)
     band = tuple(args.band) if args.band else None
     setup = setup_model(records, args.model, aircraft, flight, band, fixed,
-                        parse_outputs(args.outputs))
+                        parse_outputs(args.outputs), dynamic_pressure=args.dynamic_pressure)
     model, spectra, outputs = setup.model, setup.spectra, setup.outputs
     ties = {}
     if args.tie:
@@ -61,6 +62,8 @@ def cmd_fit(args) -> int:
     data["derivatives"] = derivative_forms(model, data["estimates"])
     if setup.drift:
         data["drift"] = {n: list(v) for n, v in setup.drift.items()}
+    if setup.dynamic_pressure:
+        data["dynamic_pressure"] = setup.dynamic_pressure
     data["units"] = document_units(data)
     data.update(condition_doc(model.aircraft, model.flight,
                               condition_sources(records, args.aircraft)))
@@ -160,6 +163,7 @@ def add_fit_parser(subparsers) -> None:
                    help="hold a parameter at a value (may be repeated)")
     f.add_argument("--tie", action="store_true", help="tie Cm_q = -(l/c) CL_q")
     add_band_options(f)
+    add_dynamic_pressure_option(f)
     add_outputs_option(f)
     f.add_argument("--force", action="store_true", help=FORCE_CHECKS_HELP)
     f.add_argument("--noise-model", default="auto", choices=NOISE_MODEL_CHOICES,

@@ -250,3 +250,13 @@ def add_band_options(parser: argparse.ArgumentParser) -> None:
                         help="analysis band [rad/s] (default: from the record)")
     parser.add_argument("--drop-nan", action="store_true",
                         help="drop NaN rows when the sampling stays even")
+
+
+def add_dynamic_pressure_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--dynamic-pressure {off,auto}`` (the conditioning of fit, sample and diagnose)."""
+    parser.add_argument("--dynamic-pressure", choices=("off", "auto"), default="off",
+                        help="auto: where every record measures airspeed, take the dynamic "
+                             "pressure's change over the maneuver out of alpha, q and az "
+                             "with a fit of the model (its second-order products with "
+                             "the states move the derivatives with the input's sign); "
+                             "off: the constant-coefficient model alone (default off)")

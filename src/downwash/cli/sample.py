@@ -22,6 +22,7 @@ from downwash.cli.common import (
     TABLE_WIDTH,
     add_aircraft_option,
     add_band_options,
+    add_dynamic_pressure_option,
     add_model_option,
     add_out_option,
     add_outputs_option,
@@ -103,7 +104,8 @@ def cmd_sample(args) -> int:
     aircraft, flight = aircraft_for(records, args.aircraft)
     setup = setup_model(records, args.model, aircraft, flight,
                         tuple(args.band) if args.band else None,
-                        outputs=parse_outputs(args.outputs))
+                        outputs=parse_outputs(args.outputs),
+                        dynamic_pressure=args.dynamic_pressure)
     model, spectra, outputs = setup.model, setup.spectra, setup.outputs
     nuisances = data_system_for(records, reports, model, aircraft, args.nuisances)
     text, source = read_prior_file(prior_path(args.prior))
@@ -128,6 +130,8 @@ def cmd_sample(args) -> int:
                                   truth=truth_of(records), command=command,
                                   noise_model=args.noise_model, robust=args.robust,
                                   fit_prior=nuisances.gaussian(model))
+    if setup.dynamic_pressure:  # so is it on the conditioning
+        result.tree.attrs[schema.DYNAMIC_PRESSURE] = json.dumps(setup.dynamic_pressure)
     if setup.drift:  # the posterior is conditional on them: the result says so
         result.tree.attrs[schema.DRIFT_REMOVED] = json.dumps(
             {n: [float(v), float(s)] for n, (v, s) in setup.drift.items()})
@@ -199,6 +203,11 @@ def _print_summary(summary: dict) -> None:
             + ", ".join(f"{n} = {v:.4g} +/- {s:.2g} {parameter_unit(n.split('[')[0])}"
                         for n, (v, s) in summary["drift_removed"].items()),
             width=TABLE_WIDTH, subsequent_indent="  "))
+    if summary.get("dynamic_pressure"):
+        ranges = ", ".join(f"{r:.1f} %" for r in summary["dynamic_pressure"]
+                           ["qbar_range_percent"])
+        print(f"dynamic pressure: its change over the maneuver ({ranges} of trim) conditioned "
+              "out of the records before sampling")
     print(f"{summary['n_walkers']} walkers x {summary['n_steps']} steps, noise model "
           f"{summary.get('noise_model', 'white')}")
     adjustment = adjustment_sentence(summary.get("likelihood_adjustment", "none"),
@@ -380,6 +389,7 @@ def add_sample_parser(subparsers) -> None:
     s.add_argument("--seed", type=seed_type, default=0, help="sampler seed (default 0)")
     s.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     add_band_options(s)
+    add_dynamic_pressure_option(s)
     add_outputs_option(s)
     s.add_argument("--force", action="store_true", help=FORCE_CHECKS_HELP)
     add_overwrite_option(s, "an existing result and start over (its checkpoint too)")

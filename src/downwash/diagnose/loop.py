@@ -40,7 +40,9 @@ from downwash.estimation.drift import (
     fit_model,
     refit_drift,
     spectra_of,
+    without_bias,
 )
+from downwash.estimation.dynamic_pressure import pressure_conditioned, wants_conditioning
 from downwash.models import (
     OUTPUTS,
     ShortPeriodModel,
@@ -50,6 +52,7 @@ from downwash.models import (
 )
 from downwash.models.forms import derivative_forms
 from downwash.priors.nuisances import DataSystemNuisances, outside_aircraft
+from downwash.simulation.dynamic_pressure import condition_dynamic_pressure
 from downwash.spectra.band import BandChoice, choose_band
 from downwash.spectra.spectrum import Spectrum
 
@@ -120,6 +123,8 @@ class _Setup:
     noise_model: str = "auto"
     segment_check: bool = True
     data_system: DataSystemNuisances | None = None
+    dynamic_pressure: str = "off"
+    pressure: dict | None = None
 
     @property
     def band(self) -> tuple[float, float]:
@@ -143,7 +148,8 @@ def diagnose(records, model: str | ShortPeriodModel = "quasi-steady", *, aircraf
              progress: Callable[[str], None] | None = None,
              marginalise: bool = True, noise_model: str = "auto",
              segment_check: bool = True,
-             data_system: DataSystemNuisances | None = None) -> DiagnoseResult:
+             data_system: DataSystemNuisances | None = None,
+             dynamic_pressure: str = "off") -> DiagnoseResult:
     """Fit, analyse the residual, find the missing effect, add it, repeat.
 
     See :mod:`downwash.diagnose` for every test and threshold.
@@ -212,6 +218,7 @@ def diagnose(records, model: str | ShortPeriodModel = "quasi-steady", *, aircraf
     setup.data_system = data_system
     setup.noise_model = noise_model
     setup.segment_check = segment_check
+    setup.dynamic_pressure = dynamic_pressure
     baseline = state = _fit_baseline(setup)
     ref_psd = [p.copy() for p in state.fit.noise_psd]
     analysis = residual_analysis(state, setup.records)
@@ -301,8 +308,21 @@ def _setup(records, model, *, aircraft, flight, band, outputs, fixed, validate, 
 
 # ---------------------------------------------------------------------- steps
 def _fit_baseline(setup: _Setup) -> State:
-    """Fit the starting model to the maneuvers' spectra."""
+    """Fit the starting model to the maneuvers' spectra, conditioned for the dynamic pressure.
+
+    With ``dynamic_pressure="auto"`` and every record (and validation record)
+    measuring airspeed, the records are conditioned once with a fit of the
+    starting model
+    (:func:`~downwash.estimation.dynamic_pressure.pressure_conditioned`), and
+    every later step reads the conditioned records.
+    """
     spectra = spectra_of(setup.records, setup.band, setup.outputs)
+    if wants_conditioning([*setup.records, *setup.validate], setup.dynamic_pressure):
+        setup.records, spectra, done = pressure_conditioned(
+            setup.records, spectra, without_bias(setup.model), setup.fixed)
+        setup.validate = [condition_dynamic_pressure(r, done.terms) for r in setup.validate]
+        setup.pressure = done.to_json()
+        setup.note(done.sentence())
     lo, hi = setup.band
     setup.note(f"diagnose: {len(setup.records)} maneuver(s), outputs "
                f"{', '.join(setup.outputs)}, band {lo:.3g}..{hi:.3g} rad/s "
@@ -499,6 +519,8 @@ def _result(setup: _Setup, baseline: State, baseline_doc: dict, state: State, an
                       "n_observations": state.n_obs}}
     if marginal is not None:
         data["marginalised"] = marginal.to_json(estimate_table(state))
+    if setup.pressure:
+        data["dynamic_pressure"] = setup.pressure
     for doc in (baseline_doc, final_doc):
         doc["units"] = document_units(doc)
     marginalised = data.get("marginalised", {})

@@ -159,6 +159,11 @@ importance ESS of each round (:mod:`downwash.posterior.guide`); absent in older 
 DRIFT_REMOVED = "drift_removed"
 """JSON ``{drift_<output>: [rate, standard error]}``: the ``+bias`` drifts taken out of the
 records before sampling (the posterior is conditional on them); absent without bias."""
+DYNAMIC_PRESSURE = "dynamic_pressure"
+"""JSON ``{conditioned, qbar_range_percent, terms}``: the dynamic pressure's change over the
+maneuver conditioned out of the records before sampling
+(:mod:`downwash.estimation.dynamic_pressure`); absent where it was not (no airspeed, or
+``--dynamic-pressure off``)."""
 DATA_SYSTEM_NUISANCES = "data_system_nuisances"
 """JSON of :meth:`downwash.priors.nuisances.DataSystemNuisances.to_json`: the data-system
 nuisances the run sampled (and held fixed), each prior and where it comes from, and the

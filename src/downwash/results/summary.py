@@ -91,7 +91,8 @@ def summarize(tree) -> dict:
         ``n_walkers`` and the convergence message; ``guide`` (the independence
         move's guide and the walker-evaluations of its pilot) where recorded;
         ``drift_removed`` (the ``+bias`` drifts the posterior is conditional
-        on) where recorded; ``nuisances`` (the data-system nuisances sampled
+        on) where recorded; ``dynamic_pressure`` (its conditioning of the
+        records) where made; ``nuisances`` (the data-system nuisances sampled
         and held fixed, their priors and sources, posteriors, the ones left
         out, and ``problems``: posteriors pressed against a physical bound)
         where the run sampled any.
@@ -117,6 +118,9 @@ def summarize(tree) -> dict:
     drift = schema.attr_json(tree, schema.DRIFT_REMOVED)
     if drift:
         out["drift_removed"] = drift
+    pressure = schema.attr_json(tree, schema.DYNAMIC_PRESSURE)
+    if pressure:
+        out["dynamic_pressure"] = pressure
     nuisances = schema.attr_json(tree, schema.DATA_SYSTEM_NUISANCES)
     if nuisances:
         out["nuisances"] = _nuisances(nuisances, out["parameters"])

@@ -23,6 +23,7 @@ from downwash.models import ShortPeriodModel
 from downwash.records.datasystem import DELAY_CHANNELS, DataSystem
 from downwash.records.inputs import make_input
 from downwash.records.record import Record, truth_from_notes, truth_note
+from downwash.simulation.dynamic_pressure import add_dynamic_pressure, short_period_terms
 from downwash.simulation.response import _fft_length, response_time_history
 from downwash.simulation.settings import (
     DEFAULT_ALTITUDE,
@@ -47,7 +48,7 @@ def simulate(model: ShortPeriodModel, theta: np.ndarray | Mapping[str, float], *
              input_options: Mapping[str, Any] | None = None,
              turbulence: str | None = None, altitude: float = DEFAULT_ALTITUDE,
              input_hold: bool = False, skew: str | Mapping[str, float] | None = None,
-             declare: str = "exact") -> Record:
+             declare: str = "exact", dynamic_pressure: bool = False) -> Record:
     """Simulate a flight record of a model.
 
     Parameters
@@ -96,13 +97,15 @@ def simulate(model: ShortPeriodModel, theta: np.ndarray | Mapping[str, float], *
         rate and the sensors only (the timing left to the nuisances, as a
         record whose data system documents only how its input was made);
         ``"nothing"`` nothing (a record of unknown provenance).
+    dynamic_pressure : bool
+        Fly the dynamic pressure's change where airspeed is an output
+        (:mod:`downwash.simulation.dynamic_pressure`; default: constant).
 
     Returns
     -------
     downwash.records.Record
-        With the aircraft and flight condition attached, ``truth`` the true
-        parameter values; ``notes`` state the truth, input, noise, turbulence,
-        hold and skews too.
+        With the aircraft and flight condition, ``truth`` the true values;
+        ``notes`` state them, the input, noise, turbulence, hold and skews.
 
     Notes
     -----
@@ -122,6 +125,7 @@ def simulate(model: ShortPeriodModel, theta: np.ndarray | Mapping[str, float], *
     elevator_noise = rng.standard_normal(n) if sd["elevator"] > 0 else np.zeros(n)
     y = _true_outputs(model, theta, u, dt, gust_model, rng, hold=input_hold,
                       skew=_output_skews(skews, model.outputs))
+    y = _with_dynamic_pressure(model, theta, time, u, y) if dynamic_pressure else y
     channels = {"elevator": _recorded_elevator(u, dt, skews.get("elevator", 0.0), input_hold)
                 + sd["elevator"] * elevator_noise}
     for i, out in enumerate(model.outputs):
@@ -136,6 +140,23 @@ def simulate(model: ShortPeriodModel, theta: np.ndarray | Mapping[str, float], *
     return Record(time=time, channels=channels, aircraft=aircraft, flight=model.flight,
                   name=name, source="", sha256="", notes=notes, truth=truth,
                   data_system=data_system)
+
+
+def _with_dynamic_pressure(model: ShortPeriodModel, theta: np.ndarray, time: np.ndarray,
+                           u: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The outputs with the dynamic pressure's change over the maneuver flown (first order).
+
+    The products of the true terms with the noise-free states
+    (:func:`~downwash.simulation.dynamic_pressure.add_dynamic_pressure`), which
+    ``--dynamic-pressure auto`` conditions out of a record again; the outputs
+    as they are where airspeed is not one.
+    """
+    if "airspeed" not in model.outputs:
+        return y
+    clean = Record(time=time, channels={"elevator": u, **dict(zip(model.outputs, y, strict=True))},
+                   aircraft=model.aircraft, flight=model.flight, name="noise-free")
+    flown = add_dynamic_pressure(clean, short_period_terms(model, theta))
+    return np.array([flown.channels[o] for o in model.outputs])
 
 
 def _time_grid(duration: float, dt: float) -> tuple[int, np.ndarray]:

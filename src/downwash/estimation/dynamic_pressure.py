@@ -1,0 +1,82 @@
+"""The dynamic pressure's change over a maneuver, conditioned out of the records by a fit.
+
+The physics and what it moves are :mod:`downwash.simulation.dynamic_pressure`'s;
+here the estimators' side: :func:`pressure_conditioned` fits the model,
+conditions the records with its terms and recomputes their spectra, as
+``fit``, ``sample`` and ``diagnose`` do with ``--dynamic-pressure auto``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from downwash.estimation.fitting import fit
+from downwash.records import Record
+from downwash.simulation.dynamic_pressure import (
+    condition_dynamic_pressure,
+    pressure_ratios,
+    short_period_terms,
+)
+from downwash.spectra.spectrum import Spectrum, record_spectrum
+
+__all__ = ["DYNAMIC_PRESSURE_CHOICES", "PressureConditioning", "pressure_conditioned",
+           "wants_conditioning"]
+
+DYNAMIC_PRESSURE_CHOICES = ("off", "auto")
+"""``off`` (the default): never condition; ``auto``: where every record measures airspeed."""
+
+
+def wants_conditioning(records: Sequence[Record], choice: str = "off") -> bool:
+    """Whether to condition: ``auto`` and every record measures airspeed."""
+    return choice == "auto" and bool(records) and all(
+        "airspeed" in r.channels for r in records)
+
+
+@dataclass(frozen=True)
+class PressureConditioning:
+    r"""What :func:`pressure_conditioned` did: the terms used and the dynamic pressure's range.
+
+    Attributes
+    ----------
+    terms : dict
+        The fitted quasi-steady terms ``Za ... Md`` the forcing was built with.
+    qbar_range : tuple of float
+        Per record, the peak-to-peak of :math:`\epsilon_M` (the dynamic
+        pressure's range over the maneuver, as a fraction of its trim).
+    """
+
+    terms: dict
+    qbar_range: tuple[float, ...]
+
+    def to_json(self) -> dict:
+        """``{"conditioned": true, "qbar_range_percent": [...], "terms": {...}}``."""
+        return {"conditioned": True,
+                "qbar_range_percent": [round(100.0 * r, 3) for r in self.qbar_range],
+                "terms": dict(self.terms)}
+
+    def sentence(self) -> str:
+        """One line for a report."""
+        ranges = ", ".join(f"{100 * r:.1f} %" for r in self.qbar_range)
+        return (f"dynamic pressure: its change over the maneuver (range {ranges} of trim) "
+                "conditioned out of alpha, q and az with the fitted derivatives")
+
+
+def pressure_conditioned(records: Sequence[Record], spectra: Sequence[Spectrum], model,
+                         fixed: Mapping[str, float] | None = None
+                         ) -> tuple[list[Record], list[Spectrum], PressureConditioning]:
+    """Fit ``model`` to ``spectra``, condition the records with it, their spectra again.
+
+    Each spectrum is recomputed on its own band and outputs. Returns the
+    conditioned records, their spectra and what was done.
+    """
+    result = fit(list(spectra), model, fixed=fixed)
+    terms = short_period_terms(model, result.theta)
+    out = [condition_dynamic_pressure(r, terms) for r in records]
+    new = [record_spectrum(r, s.band, outputs=s.output_names, omega=s.omega,
+                           end_terms=s.end_terms)
+           .select_outputs(s.output_names) for r, s in zip(out, spectra, strict=True)]
+    ranges = tuple(float(np.ptp(pressure_ratios(r)[0])) for r in records)
+    return out, new, PressureConditioning(terms, ranges)

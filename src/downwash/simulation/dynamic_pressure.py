@@ -1,0 +1,173 @@
+r"""The dynamic pressure's change over a maneuver, conditioned out of the records.
+
+The short-period model is linear about trim: its dimensional derivatives are
+the non-dimensional ones times the trim's :math:`k_M = \bar q S c / I_y` (the
+moment row) and :math:`k_Z = \rho U S / 2m` (the lift row). Over a maneuver
+the airspeed changes (a 3-2-1-1 of 1.5 deg on a light aircraft: 2 % of it,
+4 % of the dynamic pressure), and the aerodynamic perturbation moment and
+force scale with the instant's values:
+
+.. math::
+
+    \dot q = (1 + \epsilon_M(t))\,(M_\alpha\alpha + M_q q + M_{\delta_e}\delta_e), \qquad
+    \dot\alpha - q = (1 + \epsilon_Z(t))\,(Z_\alpha\alpha + Z_q q + Z_{\delta_e}\delta_e),
+
+:math:`\epsilon_M = \rho V^2 / \rho_0 U^2 - 1`, :math:`\epsilon_Z = \rho V / \rho_0 U
+- 1`, and the measured :math:`a_z = U(1 + \epsilon_M)(Z_\alpha\alpha + \dots)`.
+The products are of second order, no term of a linear model, but they follow
+the states with the sign of the input (the airspeed rises after a nose-down
+input and falls after a nose-up one), so a fit takes them into the
+derivatives. Measured on the JSBSim Cessna 172P (`benchmarks/jsbsim_records.py`),
+noise-free and with the elevator's known hold removed, 3-2-1-1 of 1.5 deg:
+Cm_alpha / Cm_q / Cm_delta_e off by -1.7 / -2.0 / -3.0 %, and by +1.7 /
++2.6 / +1.2 % for the same input negated; conditioned as below, -0.1 / -0.0
+/ -1.1 % and -0.2 / +0.2 / -1.1 %.
+
+:func:`condition_dynamic_pressure` subtracts from the measured alpha, q, az
+(and theta) the response of the fitted short period to the forcing
+:math:`(\epsilon_Z Z, \epsilon_M M)` built from the *measured* states (alpha
+at the CG: the vane's lever taken out where the model has one) and the
+fitted derivatives (the quasi-steady parts): the records then obey the
+constant-coefficient model to first order in :math:`\epsilon`. It needs the
+airspeed (and, where recorded, the density) channel; one fit and one
+conditioning are enough (a second moves the Cm by under 0.03 % of their
+values on the records above). ``fit``, ``sample`` and ``diagnose`` condition
+with ``--dynamic-pressure auto``, from a fit of their model
+(:func:`downwash.estimation.dynamic_pressure.pressure_conditioned`). It is
+not the default:
+on the sixteen noisy JSBSim records of issue 23 (held input, skews, half in
+turbulence) it left ``sample``'s coverage of the Cm truth where it was (90 %
+intervals 32 of 48 either way; the calm c172p records' diagnose misses fell,
+s11 from -1.8/-2.1/-2.9 to -0.7/-1.6/-2.4 se) and sent diagnose on one
+weakly identified turbulent c310 doublet to another optimum; on the real
+ATTAS maneuvers 1 and 2 (``fit``, quasi-steady with the vane offset) it
+brought Cm_q and Cm_delta_e of the two together (differences 2.6 and 3.3
+combined se to 1.5 and 1.3) and Cm_alpha apart (0.3 to 2.7). The package's
+simulator flies the same products where asked (:func:`add_dynamic_pressure`,
+``simulate(..., dynamic_pressure=True)``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from downwash.records import Record
+
+__all__ = ["add_dynamic_pressure", "condition_dynamic_pressure", "pressure_ratios",
+           "short_period_terms"]
+
+TRIM_SAMPLES = 5
+"""Samples averaged for the trim (as :func:`downwash.spectra.record_spectrum`)."""
+
+TERM_NAMES = ("Za", "Zq", "Zd", "Ma", "Mq", "Md", "alpha_q")
+
+
+def _trim(x: np.ndarray) -> float:
+    return float(np.mean(x[:max(1, min(TRIM_SAMPLES, x.size // 10))]))
+
+
+def pressure_ratios(record: Record) -> tuple[np.ndarray, np.ndarray]:
+    r""":math:`\epsilon_M` and :math:`\epsilon_Z` (module docstring) at every sample.
+
+    Relative to the record's flight condition (the airspeed and density the
+    derivatives are made dimensional with), not to the first samples: a
+    maneuver flown while the aircraft slows down has its derivatives at the
+    condition's dynamic pressure. The airspeed channel holds the airspeed
+    (its trim within half of the condition's) or its perturbation (added to
+    the condition's airspeed); a ``density`` channel the density, else the
+    condition's holds.
+    """
+    u0, rho0 = record.flight.airspeed, record.flight.density
+    v_channel = np.asarray(record.channels["airspeed"], dtype=float)
+    absolute = abs(_trim(v_channel) - u0) < 0.5 * u0
+    speed = v_channel if absolute else u0 + v_channel - _trim(v_channel)
+    density = np.full_like(speed, rho0)
+    if "density" in record.channels:
+        density = np.asarray(record.channels["density"], dtype=float)
+    return (density * speed**2 / (rho0 * u0**2) - 1.0,
+            density * speed / (rho0 * u0) - 1.0)
+
+
+def short_period_terms(model, theta: np.ndarray) -> dict[str, float]:
+    """The quasi-steady terms ``Za ... Md`` of ``model`` at ``theta`` [1/s, 1/s^2], and ``alpha_q``.
+
+    ``alpha_q`` [s]: the vane's lever (the measured alpha is ``alpha + alpha_q q``).
+    """
+    terms = model.prepare(np.array([1.0])).terms(np.asarray(theta, dtype=float)[None])
+    return {n: float(np.real(np.ravel(getattr(terms, n))[0])) for n in TERM_NAMES}
+
+
+def _simulate(a: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+    """States of ``x' = a x + u(t)`` from rest, ``u`` linear between samples (first-order hold).
+
+    The exact discretisation of the augmented system (the exponential of
+    ``[[a dt, dt, 0], [0, 0, 1], [0, 0, 0]]`` blocks), as
+    :func:`scipy.signal.lsim` does it.
+    """
+    from scipy.linalg import expm  # only a record that measures airspeed needs it
+
+    n = a.shape[0]
+    big = np.zeros((3 * n, 3 * n))
+    big[:n, :n], big[:n, n:2 * n], big[n:2 * n, 2 * n:] = a * dt, np.eye(n) * dt, np.eye(n)
+    m = expm(big)
+    phi, g1, g2 = m[:n, :n], m[:n, n:2 * n], m[:n, 2 * n:]
+    x = np.zeros((u.shape[0], n))
+    for k in range(u.shape[0] - 1):
+        x[k + 1] = phi @ x[k] + g1 @ u[k] + g2 @ (u[k + 1] - u[k])
+    return x
+
+
+def _forced_response(record: Record, terms: Mapping[str, float]) -> dict[str, np.ndarray]:
+    """The short period's response to the products' forcing, and az's direct part."""
+    eps_m, eps_z = pressure_ratios(record)
+    ch = record.channels
+    a, q, d = (np.asarray(ch[k], dtype=float) - _trim(np.asarray(ch[k], dtype=float))
+               for k in ("alpha", "q", "elevator"))
+    a = a - terms.get("alpha_q", 0.0) * q  # the angle of attack at the CG, not at the vane
+    z = terms["Za"] * a + terms["Zq"] * q + terms["Zd"] * d
+    m = terms["Ma"] * a + terms["Mq"] * q + terms["Md"] * d
+    u0 = record.flight.airspeed
+    time = np.asarray(record.time, dtype=float)
+    system = np.array([[terms["Za"], 1.0 + terms["Zq"]], [terms["Ma"], terms["Mq"]]])
+    forcing = np.column_stack([eps_z * z, eps_m * m])
+    x = _simulate(system, forcing, float(np.mean(np.diff(time))))
+    da, dq = x[:, 0], x[:, 1]
+    theta = np.concatenate([[0.0], np.cumsum(0.5 * (dq[1:] + dq[:-1]) * np.diff(time))])
+    az = u0 * (terms["Za"] * da + terms["Zq"] * dq + forcing[:, 0]) + u0 * (eps_m - eps_z) * z
+    return {"alpha": da, "q": dq, "az": az, "theta": theta}
+
+
+def _shifted(record: Record, delta: Mapping[str, np.ndarray], sign: float) -> Record:
+    channels = {k: np.asarray(record.channels[k], dtype=float) + sign * v
+                for k, v in delta.items() if k in record.channels}
+    return record.with_channels(**channels)
+
+
+def condition_dynamic_pressure(record: Record, terms: Mapping[str, float]) -> Record:
+    """The record with the dynamic pressure's products taken out (module docstring).
+
+    Parameters
+    ----------
+    record : Record
+        A maneuver that measures airspeed.
+    terms : mapping
+        The fitted quasi-steady terms (:func:`short_period_terms`).
+
+    Returns
+    -------
+    Record
+        alpha, q, az and theta (those recorded) less the forced response.
+    """
+    return _shifted(record, _forced_response(record, terms), -1.0)
+
+
+def add_dynamic_pressure(record: Record, terms: Mapping[str, float]) -> Record:
+    """The record with the products added: what the simulator flies (first order).
+
+    The forcing is built from the record's own (noise-free) states and the
+    true terms, so :func:`condition_dynamic_pressure` with the same terms
+    takes it out again to second order.
+    """
+    return _shifted(record, _forced_response(record, terms), 1.0)
