@@ -198,11 +198,14 @@ def fmt(d: dict) -> str:
     return "{" + ", ".join(f"{k} {v:.3g}" for k, v in d.items()) + "}"
 
 
-def c172p_case(work: Path, seeds, draws: int, max_frequency: float | None = None) -> dict:
+def c172p_case(work: Path, seeds, draws: int, max_frequency: float | None = None,
+               dynamic_pressure: bool = False) -> dict:
     """JSBSim's Cessna 172P: designs from the prior, then against a pilot estimate.
 
     ``max_frequency`` [rad/s]: the designs' ``--max-frequency`` (default the command's).
+    ``dynamic_pressure``: every fit (the pilot's too) with ``--dynamic-pressure auto``.
     """
+    fit_extra = ["--dynamic-pressure", "auto"] if dynamic_pressure else []
     flight = jsb.AIRCRAFT["c172p"]
     fdm0 = jsb.trimmed(flight)
     aircraft, condition = jsb.aircraft_of(fdm0, flight)
@@ -238,7 +241,8 @@ def c172p_case(work: Path, seeds, draws: int, max_frequency: float | None = None
                          truth=dict(truth), data_system=HELD)
             out = work / f"{stem}-s{s}.csv"
             write_record(rec, out, force=True)
-            fits.append(run(["fit", str(out), "--model", "quasi-steady", "--json"]))
+            fits.append(run(["fit", str(out), "--model", "quasi-steady", "--json",
+                             *fit_extra]))
         return fits
 
     common = ["--aircraft", str(sidecar), "--model", "quasi-steady", "--prior", str(prior),
@@ -334,6 +338,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--max-frequency", type=float, default=None, metavar="RAD_S",
                         help="the c172p designs' --max-frequency (results file tagged)")
+    parser.add_argument("--dynamic-pressure", action="store_true",
+                        help="the c172p fits with --dynamic-pressure auto (results file tagged)")
     args = parser.parse_args()
     seeds = list(range(1, 1 + (3 if args.quick else args.seeds)))
     draws = 8 if args.quick else args.draws
@@ -346,13 +352,16 @@ def main() -> None:
     t0 = time.perf_counter()
     cases = {"seed": seed_case, "c172p": c172p_case, "separation": separation_case}
     for name in args.only.split(","):
-        extra = {"max_frequency": args.max_frequency} if name == "c172p" else {}
+        extra = ({"max_frequency": args.max_frequency, "dynamic_pressure": args.dynamic_pressure}
+                 if name == "c172p" else {})
         report["cases"][name] = cases[name](args.workdir, seeds, draws, **extra)
     report["max_frequency_rad_s"] = args.max_frequency
+    report["dynamic_pressure"] = args.dynamic_pressure
     report["wall_s"] = time.perf_counter() - t0
     report["machine"]["load_end"] = list(os.getloadavg())
     tag = "_quick" if args.quick else ""
     tag += f"_maxf{args.max_frequency:g}" if args.max_frequency else ""
+    tag += "_qbar" if args.dynamic_pressure else ""
     out = ROOT / "results" / f"design_flown{tag}.json"
     out.write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {out} ({report['wall_s']:.0f} s)")
