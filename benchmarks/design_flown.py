@@ -199,11 +199,14 @@ def fmt(d: dict) -> str:
 
 
 def c172p_case(work: Path, seeds, draws: int, max_frequency: float | None = None,
-               dynamic_pressure: bool = False) -> dict:
+               dynamic_pressure: bool = False, geometry: bool = False) -> dict:
     """JSBSim's Cessna 172P: designs from the prior, then against a pilot estimate.
 
     ``max_frequency`` [rad/s]: the designs' ``--max-frequency`` (default the command's).
     ``dynamic_pressure``: every fit (the pilot's too) with ``--dynamic-pressure auto``.
+    ``geometry``: the aircraft file also gives the wing span and the tail area
+    (JSBSim's ``metrics/bw-ft``, ``metrics/Sh-sqft``: what an owner knows), so
+    ``downwash prior --aircraft`` centres the derivatives on the geometry.
     """
     fit_extra = ["--dynamic-pressure", "auto"] if dynamic_pressure else []
     flight = jsb.AIRCRAFT["c172p"]
@@ -216,6 +219,8 @@ def c172p_case(work: Path, seeds, draws: int, max_frequency: float | None = None
         "[aircraft]\n" f'name = "{aircraft.name}"\n'
         + "".join(f"{k} = {getattr(aircraft, k)!r}\n" for k in
                   ("mass", "pitch_inertia", "wing_area", "wing_chord", "tail_arm"))
+        + (f"wing_span = {fdm0['metrics/bw-ft'] * jsb.FT!r}\n"
+           f"tail_area = {fdm0['metrics/Sh-sqft'] * jsb.FT**2!r}\n" if geometry else "")
         + f"\n[flight]\nairspeed = {condition.airspeed!r}\ndensity = {condition.density!r}\n",
         encoding="utf-8")
     prior = work / "c172p-prior.toml"
@@ -340,6 +345,9 @@ def main() -> None:
                         help="the c172p designs' --max-frequency (results file tagged)")
     parser.add_argument("--dynamic-pressure", action="store_true",
                         help="the c172p fits with --dynamic-pressure auto (results file tagged)")
+    parser.add_argument("--aircraft-geometry", action="store_true",
+                        help="the c172p aircraft file gives its wing span and tail area "
+                             "(results file tagged)")
     args = parser.parse_args()
     seeds = list(range(1, 1 + (3 if args.quick else args.seeds)))
     draws = 8 if args.quick else args.draws
@@ -352,16 +360,18 @@ def main() -> None:
     t0 = time.perf_counter()
     cases = {"seed": seed_case, "c172p": c172p_case, "separation": separation_case}
     for name in args.only.split(","):
-        extra = ({"max_frequency": args.max_frequency, "dynamic_pressure": args.dynamic_pressure}
-                 if name == "c172p" else {})
+        extra = ({"max_frequency": args.max_frequency, "dynamic_pressure": args.dynamic_pressure,
+                  "geometry": args.aircraft_geometry} if name == "c172p" else {})
         report["cases"][name] = cases[name](args.workdir, seeds, draws, **extra)
     report["max_frequency_rad_s"] = args.max_frequency
     report["dynamic_pressure"] = args.dynamic_pressure
+    report["aircraft_geometry"] = args.aircraft_geometry
     report["wall_s"] = time.perf_counter() - t0
     report["machine"]["load_end"] = list(os.getloadavg())
     tag = "_quick" if args.quick else ""
     tag += f"_maxf{args.max_frequency:g}" if args.max_frequency else ""
     tag += "_qbar" if args.dynamic_pressure else ""
+    tag += "_geometry" if args.aircraft_geometry else ""
     out = ROOT / "results" / f"design_flown{tag}.json"
     out.write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {out} ({report['wall_s']:.0f} s)")
