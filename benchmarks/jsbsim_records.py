@@ -655,8 +655,11 @@ def write_committed(source: Path, target: Path) -> None:
 def misses(estimates: Mapping[str, tuple[float, float]], truth: Mapping[str, float]
            ) -> dict[str, tuple[float, float, float]]:
     """Per parameter: (estimate, standard error, miss in standard errors)."""
-    return {p: (float(estimates[p][0]), float(estimates[p][1]),
-                float((estimates[p][0] - truth[p]) / estimates[p][1])) for p in PARAMS}
+    def z(p: str) -> float:  # a zero standard error (a degenerate answer) misses by inf
+        se = float(estimates[p][1])
+        return float((estimates[p][0] - truth[p]) / se) if se > 0 else float("inf")
+
+    return {p: (float(estimates[p][0]), float(estimates[p][1]), z(p)) for p in PARAMS}
 
 
 DIAGNOSE_RUNS = {"diagnose": ("auto", False), "diagnose-white": ("white", False),

@@ -453,3 +453,29 @@ def test_downwash_lag_that_trades_pitch_damping_for_a_lag_is_rejected():
     value, se = result.data["final"]["estimates"]["Cm_q"]
     assert value < 0 and abs(value - rec.truth["Cm_q"]) < 3 * se
     assert any(r["effect"] == "downwash-lag" for r in result.data["rejected"])
+
+
+def test_an_optimum_out_of_the_physical_range_is_not_kept_for_its_mass():
+    """JSBSim c172p, a doublet in moderate turbulence (its elevator held, alpha and az skewed):
+    the loop's white fit runs off along a flat direction (CL_alpha 2.3e6 +- 6.6e6) and its
+    Laplace mass (296.8, from the huge covariance) beat the coloured refit's optimum inside
+    the ranges (268.3) until the second-optimum rule checked the physical ranges."""
+    from pathlib import Path
+
+    from downwash.estimation.dynamic_pressure import pressure_conditioned
+    from downwash.models import build_model
+    from downwash.records import read_record
+    from downwash.spectra import record_spectrum
+
+    rec = read_record(Path(__file__).parents[1] / "data" / "jsbsim"
+                      / "c172p-doublet-moderate-s16-az+10ms.csv")
+    final = diagnose([rec], model="quasi-steady").data["final"]
+    assert final.get("optimum", {}).get("kept") != "broad"
+    for name in ("CL_alpha", "Cm_alpha", "Cm_q", "Cm_delta_e"):
+        assert abs(final["estimates"][name][0]) < 200, (name, final["estimates"][name])
+    # the same fit would wreck the records if the dynamic pressure were conditioned with it
+    model = build_model("quasi-steady", rec.aircraft, rec.flight)
+    spectra = [record_spectrum(rec)]
+    records, same, done = pressure_conditioned([rec], spectra, model)
+    assert done.skipped and "outside the physical range" in done.skipped
+    assert records[0] is rec and same[0] is spectra[0]

@@ -203,11 +203,12 @@ def _print_summary(summary: dict) -> None:
             + ", ".join(f"{n} = {v:.4g} +/- {s:.2g} {parameter_unit(n.split('[')[0])}"
                         for n, (v, s) in summary["drift_removed"].items()),
             width=TABLE_WIDTH, subsequent_indent="  "))
-    if summary.get("dynamic_pressure"):
-        ranges = ", ".join(f"{r:.1f} %" for r in summary["dynamic_pressure"]
-                           ["qbar_range_percent"])
-        print(f"dynamic pressure: its change over the maneuver ({ranges} of trim) conditioned "
-              "out of the records before sampling")
+    pressure = summary.get("dynamic_pressure")
+    if pressure:
+        ranges = ", ".join(f"{r:.1f} %" for r in pressure["qbar_range_percent"])
+        print(f"dynamic pressure: its change over the maneuver ({ranges} of trim) "
+              + ("conditioned out of the records before sampling" if pressure["conditioned"]
+                 else f"not conditioned: {pressure.get('skipped', '')}"))
     print(f"{summary['n_walkers']} walkers x {summary['n_steps']} steps, noise model "
           f"{summary.get('noise_model', 'white')}")
     adjustment = adjustment_sentence(summary.get("likelihood_adjustment", "none"),

@@ -43,6 +43,7 @@ from downwash.estimation.drift import (
     without_bias,
 )
 from downwash.estimation.dynamic_pressure import pressure_conditioned, wants_conditioning
+from downwash.estimation.starts import range_excess
 from downwash.models import (
     OUTPUTS,
     ShortPeriodModel,
@@ -320,7 +321,8 @@ def _fit_baseline(setup: _Setup) -> State:
     if wants_conditioning([*setup.records, *setup.validate], setup.dynamic_pressure):
         setup.records, spectra, done = pressure_conditioned(
             setup.records, spectra, without_bias(setup.model), setup.fixed)
-        setup.validate = [condition_dynamic_pressure(r, done.terms) for r in setup.validate]
+        if not done.skipped:
+            setup.validate = [condition_dynamic_pressure(r, done.terms) for r in setup.validate]
         setup.pressure = done.to_json()
         setup.note(done.sentence())
     lo, hi = setup.band
@@ -603,7 +605,9 @@ def _more_mass(setup: _Setup, ext: State, honest: FitResult, fixed: dict[str, fl
     from ``without``: the loop's fit of the final model without them) and
     the one of the two with the larger Laplace mass is kept, with a note and
     ``final_doc["optimum"]`` saying which (``"broad"``: the refitted one, with
-    both optima's log-likelihoods and Laplace masses).
+    both optima's log-likelihoods and Laplace masses). An optimum whose
+    estimates lie further outside their physical ranges
+    (:func:`~downwash.estimation.starts.range_excess`) is never kept.
     """
     held = {p: m for p, (m, _) in prior.items() if p in honest.free}
     if not held:
@@ -615,8 +619,8 @@ def _more_mass(setup: _Setup, ext: State, honest: FitResult, fixed: dict[str, fl
                                                    and k in ext.model.parameter_names})
     except (np.linalg.LinAlgError, FloatingPointError, ValueError, SettingsError):
         return honest
-    if other is None:
-        return honest
+    if other is None or range_excess(other) > range_excess(honest):
+        return honest  # an optimum further out of the physical ranges: no answer, whatever mass
     mass = laplace_log_mass(honest, prior), laplace_log_mass(other, prior)
     if not mass[1] > mass[0] + SAME_OPTIMUM:
         return honest

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from downwash.estimation.fitting import fit
+from downwash.estimation.starts import outside_physical_range
 from downwash.records import Record
 from downwash.simulation.dynamic_pressure import (
     condition_dynamic_pressure,
@@ -46,20 +47,28 @@ class PressureConditioning:
     qbar_range : tuple of float
         Per record, the peak-to-peak of :math:`\epsilon_M` (the dynamic
         pressure's range over the maneuver, as a fraction of its trim).
+    skipped : str
+        Why the records were left as they were ("" where they were conditioned).
     """
 
     terms: dict
     qbar_range: tuple[float, ...]
+    skipped: str = ""
 
     def to_json(self) -> dict:
-        """``{"conditioned": true, "qbar_range_percent": [...], "terms": {...}}``."""
-        return {"conditioned": True,
-                "qbar_range_percent": [round(100.0 * r, 3) for r in self.qbar_range],
-                "terms": dict(self.terms)}
+        """``{"conditioned", "qbar_range_percent", "terms"}``, and ``"skipped"`` where it was."""
+        out = {"conditioned": not self.skipped,
+               "qbar_range_percent": [round(100.0 * r, 3) for r in self.qbar_range],
+               "terms": dict(self.terms)}
+        if self.skipped:
+            out["skipped"] = self.skipped
+        return out
 
     def sentence(self) -> str:
         """One line for a report."""
         ranges = ", ".join(f"{100 * r:.1f} %" for r in self.qbar_range)
+        if self.skipped:
+            return f"dynamic pressure (range {ranges} of trim) not conditioned: {self.skipped}"
         return (f"dynamic pressure: its change over the maneuver (range {ranges} of trim) "
                 "conditioned out of alpha, q and az with the fitted derivatives")
 
@@ -69,14 +78,23 @@ def pressure_conditioned(records: Sequence[Record], spectra: Sequence[Spectrum],
                          ) -> tuple[list[Record], list[Spectrum], PressureConditioning]:
     """Fit ``model`` to ``spectra``, condition the records with it, their spectra again.
 
-    Each spectrum is recomputed on its own band and outputs. Returns the
-    conditioned records, their spectra and what was done.
+    Each spectrum is recomputed on its own band and outputs. Where the fit
+    leaves a derivative outside its physical range
+    (:func:`~downwash.estimation.starts.outside_physical_range`: the data do
+    not determine it) the records are left as they were: a forcing built from
+    such terms would wreck them (measured on a JSBSim doublet in moderate
+    turbulence: a lift slope of 2e6 from the white fit). Returns the records,
+    their spectra and what was done.
     """
     result = fit(list(spectra), model, fixed=fixed)
     terms = short_period_terms(model, result.theta)
+    ranges = tuple(float(np.ptp(pressure_ratios(r)["moment"])) for r in records)
+    wild = outside_physical_range(result)
+    if wild:
+        return (list(records), list(spectra), PressureConditioning(
+            terms, ranges, f"the fit leaves {', '.join(wild)} outside the physical range"))
     out = [condition_dynamic_pressure(r, terms) for r in records]
     new = [record_spectrum(r, s.band, outputs=s.output_names, omega=s.omega,
                            end_terms=s.end_terms)
            .select_outputs(s.output_names) for r, s in zip(out, spectra, strict=True)]
-    ranges = tuple(float(np.ptp(pressure_ratios(r)[0])) for r in records)
     return out, new, PressureConditioning(terms, ranges)

@@ -20,11 +20,12 @@ from downwash.models import (
     BASE_START,
     BASE_START_DIMENSIONAL,
     ShortPeriodModel,
+    plausible_range,
 )
 from downwash.spectra.spectrum import Spectrum
 
 __all__ = ["SAME_OPTIMUM", "best_fit", "default_start", "equation_error_start",
-           "laplace_log_mass"]
+           "laplace_log_mass", "outside_physical_range", "range_excess"]
 
 log = logging.getLogger(__name__)
 
@@ -159,3 +160,38 @@ def _penalised_loglik(result: FitResult,
 SAME_OPTIMUM = 0.05
 """Log-likelihood difference below which :func:`best_fit` treats two fits as one optimum
 (and keeps the first start's, so that a flat ridge does not move the answer along it)."""
+
+
+def outside_physical_range(result: FitResult) -> list[str]:
+    """The free parameters whose estimate lies outside its physical range (the names).
+
+    :func:`downwash.models.plausible_range`: the base derivatives' wide ranges
+    and the effects' Uniform default priors. An optimum out there says the
+    data do not determine the parameter; its Laplace mass (a flat direction
+    running off to a derivative of a million) is no reason to prefer it.
+    """
+    out = []
+    for name in result.free:
+        bounds = plausible_range(name)
+        if bounds is not None and not bounds[0] <= result.values[name] <= bounds[1]:
+            out.append(name)
+    return out
+
+
+def range_excess(result: FitResult) -> float:
+    """How far the estimates lie beyond their physical ranges: 0 where all lie inside.
+
+    The sum over the free parameters of ``log(1 + d / w)``, ``d`` the distance
+    beyond the range and ``w`` its width: a derivative of a million counts
+    far more than a pitch damping 13 % past the range's end. Two optima of
+    one model compare by it before their Laplace masses do.
+    """
+    total = 0.0
+    for name in result.free:
+        bounds = plausible_range(name)
+        if bounds is None:
+            continue
+        lo, hi = bounds
+        v = result.values[name]
+        total += float(np.log1p(max(lo - v, v - hi, 0.0) / (hi - lo)))
+    return total

@@ -9,11 +9,16 @@ force scale with the instant's values:
 
 .. math::
 
-    \dot q = (1 + \epsilon_M(t))\,(M_\alpha\alpha + M_q q + M_{\delta_e}\delta_e), \qquad
-    \dot\alpha - q = (1 + \epsilon_Z(t))\,(Z_\alpha\alpha + Z_q q + Z_{\delta_e}\delta_e),
+    \dot q = (1 + \epsilon_M)(M_\alpha\alpha + M_{\delta_e}\delta_e) + (1 + \epsilon_Z) M_q q,
+    \qquad
+    \dot\alpha - q = (1 + \epsilon_Z)(Z_\alpha\alpha + Z_{\delta_e}\delta_e)
+        + (1 + \epsilon_\rho) Z_q q,
 
-:math:`\epsilon_M = \rho V^2 / \rho_0 U^2 - 1`, :math:`\epsilon_Z = \rho V / \rho_0 U
-- 1`, and the measured :math:`a_z = U(1 + \epsilon_M)(Z_\alpha\alpha + \dots)`.
+with :math:`1 + \epsilon_M = \rho V^2 / \rho_0 U^2` (the dynamic pressure),
+:math:`1 + \epsilon_Z = \rho V / \rho_0 U` (the lift row's :math:`k_Z`, and the
+moment's rate term, whose :math:`c/2V` takes one V) and :math:`1 +
+\epsilon_\rho = \rho/\rho_0` (the lift's rate term), and the measured
+:math:`a_z = V(\dot\alpha - q)` at the instant's airspeed.
 The products are of second order, no term of a linear model, but they follow
 the states with the sign of the input (the airspeed rises after a nose-down
 input and falls after a nose-up one), so a fit takes them into the
@@ -68,26 +73,28 @@ def _trim(x: np.ndarray) -> float:
     return float(np.mean(x[:max(1, min(TRIM_SAMPLES, x.size // 10))]))
 
 
-def pressure_ratios(record: Record) -> tuple[np.ndarray, np.ndarray]:
-    r""":math:`\epsilon_M` and :math:`\epsilon_Z` (module docstring) at every sample.
+def pressure_ratios(record: Record) -> dict[str, np.ndarray]:
+    r"""The ratios of the module docstring, less one, at every sample.
 
-    Relative to the record's flight condition (the airspeed and density the
-    derivatives are made dimensional with), not to the first samples: a
-    maneuver flown while the aircraft slows down has its derivatives at the
-    condition's dynamic pressure. The airspeed channel holds the airspeed
-    (its trim within half of the condition's) or its perturbation (added to
-    the condition's airspeed); a ``density`` channel the density, else the
-    condition's holds.
+    ``"moment"`` :math:`\epsilon_M` (:math:`\rho V^2`), ``"lift"``
+    :math:`\epsilon_Z` (:math:`\rho V`), ``"density"`` :math:`\epsilon_\rho` and
+    ``"speed"`` (:math:`V/U - 1`). Relative to the record's flight condition
+    (the airspeed and density the derivatives are made dimensional with), not
+    to the first samples: a maneuver flown while the aircraft slows down has
+    its derivatives at the condition's dynamic pressure. The airspeed channel
+    holds the airspeed (its trim within half of the condition's) or its
+    perturbation (added to the condition's airspeed); a ``density`` channel
+    the density, else the condition's holds.
     """
     u0, rho0 = record.flight.airspeed, record.flight.density
     v_channel = np.asarray(record.channels["airspeed"], dtype=float)
     absolute = abs(_trim(v_channel) - u0) < 0.5 * u0
-    speed = v_channel if absolute else u0 + v_channel - _trim(v_channel)
-    density = np.full_like(speed, rho0)
+    speed = (v_channel if absolute else u0 + v_channel - _trim(v_channel)) / u0
+    density = np.ones_like(speed)
     if "density" in record.channels:
-        density = np.asarray(record.channels["density"], dtype=float)
-    return (density * speed**2 / (rho0 * u0**2) - 1.0,
-            density * speed / (rho0 * u0) - 1.0)
+        density = np.asarray(record.channels["density"], dtype=float) / rho0
+    return {"moment": density * speed**2 - 1.0, "lift": density * speed - 1.0,
+            "density": density - 1.0, "speed": speed - 1.0}
 
 
 def short_period_terms(model, theta: np.ndarray) -> dict[str, float]:
@@ -120,22 +127,28 @@ def _simulate(a: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
 
 
 def _forced_response(record: Record, terms: Mapping[str, float]) -> dict[str, np.ndarray]:
-    """The short period's response to the products' forcing, and az's direct part."""
-    eps_m, eps_z = pressure_ratios(record)
+    """The short period's response to the products' forcing, and az's direct part.
+
+    The forcing (module docstring) from the measured states; az gains the
+    forcing and the states' response through its row, and the speed's
+    change times the constant-coefficient normal acceleration.
+    """
+    eps = pressure_ratios(record)
     ch = record.channels
     a, q, d = (np.asarray(ch[k], dtype=float) - _trim(np.asarray(ch[k], dtype=float))
                for k in ("alpha", "q", "elevator"))
     a = a - terms.get("alpha_q", 0.0) * q  # the angle of attack at the CG, not at the vane
-    z = terms["Za"] * a + terms["Zq"] * q + terms["Zd"] * d
-    m = terms["Ma"] * a + terms["Mq"] * q + terms["Md"] * d
-    u0 = record.flight.airspeed
+    forcing = np.column_stack([
+        eps["lift"] * (terms["Za"] * a + terms["Zd"] * d) + eps["density"] * terms["Zq"] * q,
+        eps["moment"] * (terms["Ma"] * a + terms["Md"] * d) + eps["lift"] * terms["Mq"] * q])
     time = np.asarray(record.time, dtype=float)
     system = np.array([[terms["Za"], 1.0 + terms["Zq"]], [terms["Ma"], terms["Mq"]]])
-    forcing = np.column_stack([eps_z * z, eps_m * m])
     x = _simulate(system, forcing, float(np.mean(np.diff(time))))
     da, dq = x[:, 0], x[:, 1]
     theta = np.concatenate([[0.0], np.cumsum(0.5 * (dq[1:] + dq[:-1]) * np.diff(time))])
-    az = u0 * (terms["Za"] * da + terms["Zq"] * dq + forcing[:, 0]) + u0 * (eps_m - eps_z) * z
+    u0 = record.flight.airspeed
+    normal = terms["Za"] * a + terms["Zq"] * q + terms["Zd"] * d  # alpha-dot - q, linear
+    az = u0 * (terms["Za"] * da + terms["Zq"] * dq + forcing[:, 0]) + u0 * eps["speed"] * normal
     return {"alpha": da, "q": dq, "az": az, "theta": theta}
 
 
