@@ -724,7 +724,7 @@ def measure_nuisances(record: Record, *, max_steps: int = 20000,
                                            nuisances, aircraft=record.aircraft,
                                            outputs=model.outputs)
     spectra = [record_spectrum(record)]
-    if dynamic_pressure and wants_conditioning([record]):  # as the CLI's setup does
+    if dynamic_pressure and wants_conditioning([record], "auto"):  # as the CLI's setup does
         _, spectra, _ = pressure_conditioned([record], spectra, model)
     run = sample_posterior(spectra, extended, prior, seed=0,
                            max_steps=max_steps, noise_model="auto", robust="auto",

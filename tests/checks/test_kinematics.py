@@ -216,8 +216,10 @@ def test_jsbsim_records_have_no_unit_or_sign_problem(path):
         ch = report.check.channels
         assert _within(ch["alpha"].scale, 1.0) and _within(ch["az"].scale, 1.0)
         assert not [f for f in report.findings if f.kind == "closure"]
-    else:  # turbulence: the vane sees the gust, the integration does not; said so
-        assert [f.kind for f in report.findings] == ["closure"]
+    else:  # turbulence: the vane sees the gust, the integration does not; said so (and
+        # theta's, where recorded: the gusts roll the aircraft, theta-dot is not q then)
+        assert {f.kind for f in report.findings} == {"closure"}
+        assert "alpha and az" in [f.channel for f in report.findings]
 
 
 # ------------------------------------------------------------------- real records

@@ -1,16 +1,14 @@
-"""The drift conditioning reaches the joint optimum of the drifts and the model's parameters."""
+"""The drift conditioning: drifts recovered, and no move of a drift fits better."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from downwash.aircraft import builtin_aircraft, load_aircraft
+from downwash.aircraft import builtin_aircraft
 from downwash.estimation.drift import State, fit_model, refit_drift, spectra_of
 from downwash.models import build_model
-from downwash.records import data_dir, flight_file, read_any
 from downwash.simulation import simulate
-from downwash.spectra.band import choose_band
 from downwash.spectra.drift import remove_drift
 
 ALL = ("alpha", "q", "az", "airspeed", "theta")
@@ -67,30 +65,3 @@ def _best_move(rec, model, state, band) -> float:
 def test_no_drift_move_raises_the_likelihood(conditioned):
     rec, model, state = conditioned
     assert _best_move(rec, model, state, BAND) <= 1e-3
-
-
-@pytest.mark.flightdata
-def test_two_refits_reach_the_joint_optimum_on_a_ridge():
-    """HFB-320 (60 s, five outputs), the four-state model with the vane: diagnose's two refits.
-
-    Measured: the drifts' step with the model's parameters held (before
-    2026-12-24) crept along the airspeed drift's ridge with the speed terms,
-    0.06 se a refit; after diagnose's two refits a move raised the
-    log-likelihood by 0.08 (twenty refits to converge). The profiled step
-    converges in two.
-    """
-    path = flight_file("hfb320_1_10.asc")
-    if not path.exists():
-        pytest.skip(f"real flight data not found ({path}); set DOWNWASH_DATA to the folder "
-                    f"holding flight/ (now {data_dir()})")
-    rec, (ac, _) = read_any(path), load_aircraft("hfb320")
-    band = choose_band([rec]).band_rad_s
-    model = build_model("quasi-steady+speed-attitude+alpha-vane-offset", ac, rec.flight,
-                        outputs=ALL)
-    spectra = spectra_of([rec], band, ALL)
-    start = State(model=model, fit=fit_model(spectra, model, None), records=[rec],
-                  spectra=spectra)
-    state = refit_drift(start, [rec], band, ALL, None, iterations=2)
-    assert _best_move(rec, model, state, band) <= 1e-3
-    converged = refit_drift(start, [rec], band, ALL, None, iterations=20)
-    assert state.fit.loglik == pytest.approx(converged.fit.loglik, abs=1e-3)

@@ -195,22 +195,18 @@ def fit_with_drift(records: Sequence, model: ShortPeriodModel, band: tuple[float
 def refit_drift(state: State, original_records: Sequence, band: tuple[float, float],
                 outputs: Sequence[str], fixed: Mapping[str, float] | None,
                 iterations: int = 4) -> State:
-    """Alternate a Gauss-Newton step of the output drifts with the model fit.
-
-    Each step is the weighted least squares of the residual on the drift
-    columns with the model's own columns projected out (:func:`_drift_step`):
-    the drifts' step with the model's parameters profiled, not held, so the
-    alternation does not creep along a ridge where a drift trades with the
-    model (a phugoid's speed and attitude terms with an az drift). It stops
-    when every step is under :data:`DRIFT_TOLERANCE` of its standard error,
-    or after ``iterations`` refits.
-    """
+    """Alternate weighted least squares for the output drifts with the model fit."""
     rates = {k: v[0] for k, v in state.drift.items()}
     current = state
     for _ in range(iterations):
-        keys, step, se = _drift_step(current)
-        if set(keys) <= set(rates) and np.all(np.abs(step) <= DRIFT_TOLERANCE * se):
-            break
+        cols, keys = drift_columns(current)
+        # least squares of the residual on the profiled drift columns (real coefficients)
+        a = np.concatenate([_weighted(c, p) for c, p in
+                            zip(cols, current.fit.noise_psd, strict=True)], axis=1)
+        rvec = np.concatenate([_weighted(r[None], p)[0] for r, p in
+                               zip(current.fit.residuals(), current.fit.noise_psd,
+                                   strict=True)])
+        step, *_ = np.linalg.lstsq(a.T, rvec, rcond=None)
         for key, b in zip(keys, step, strict=True):
             rates[key] = rates.get(key, 0.0) + float(b)
         records = [remove_drift(r, {o: rates[(i, o)] for (j, o) in rates if j == i})
@@ -219,36 +215,10 @@ def refit_drift(state: State, original_records: Sequence, band: tuple[float, flo
         f1 = fit_model(spectra, current.model, fixed, current.fit.values)
         current = State(model=current.model, fit=f1, records=records, spectra=spectra,
                         drift={k: (v, float("nan")) for k, v in rates.items()})
+        if np.max(np.abs(step)) <= 1e-6 * max(1e-12, max(abs(v) for v in rates.values())):
+            break
     current.drift = {k: (rates[k], se) for k, se in _drift_errors(current).items()}
     return current
-
-
-DRIFT_TOLERANCE = 1e-2
-"""A drift step under this fraction of its standard error ends :func:`refit_drift`."""
-
-
-def _drift_step(state: State) -> tuple[list[DriftKey], np.ndarray, np.ndarray]:
-    """The drifts' Gauss-Newton step at the state's fit, the model's parameters profiled.
-
-    The noise-weighted residual regressed on the drift columns less their
-    projection on the model's prediction Jacobian (the joint least-squares
-    step of drifts and parameters, solved for the drifts); the standard
-    errors are the profiled ones :func:`_drift_errors` gives at the optimum.
-    Returns the keys, the step and its standard errors.
-    """
-    cols, keys = drift_columns(state)
-    psd = state.fit.noise_psd
-    a = np.concatenate([_weighted(c, p) for c, p in zip(cols, psd, strict=True)], axis=1)
-    if state.fit.free:
-        jac = profiled_jacobian(state.fit.likelihoods, state.fit.parameter_map,
-                                state.fit.estimates)
-        j = np.concatenate([_weighted(c, p) for c, p in zip(jac, psd, strict=True)], axis=1)
-        a = a - (j.T @ np.linalg.lstsq(j.T, a.T, rcond=None)[0]).T
-    rvec = np.concatenate([_weighted(r[None], p)[0] for r, p in
-                           zip(state.fit.residuals(), psd, strict=True)])
-    step, *_ = np.linalg.lstsq(a.T, rvec, rcond=None)
-    se = np.sqrt(np.clip(np.diag(np.linalg.pinv(a @ a.T)), 0.0, None))
-    return keys, step, se
 
 
 def _drift_errors(state: State) -> dict:

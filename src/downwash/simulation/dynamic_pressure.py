@@ -22,11 +22,18 @@ moment's rate term, whose :math:`c/2V` takes one V) and :math:`1 +
 The products are of second order, no term of a linear model, but they follow
 the states with the sign of the input (the airspeed rises after a nose-down
 input and falls after a nose-up one), so a fit takes them into the
-derivatives. Measured on the JSBSim Cessna 172P (`benchmarks/jsbsim_records.py`),
-noise-free and with the elevator's known hold removed, 3-2-1-1 of 1.5 deg:
-Cm_alpha / Cm_q / Cm_delta_e off by -1.7 / -2.0 / -3.0 %, and by +1.7 /
-+2.6 / +1.2 % for the same input negated; conditioned as below, -0.1 / -0.0
-/ -1.1 % and -0.2 / +0.2 / -1.1 %.
+derivatives. Measured against the first-principles non-linear oracle of the
+tests (``tests/oracles.py``: a point mass whose forces and moment follow the
+instant's airspeed), seed aircraft, four-state model, 60 s 3-2-1-1 of 2 deg,
+noise-free: Cm_alpha / Cm_q / Cm_delta_e off by -3.0 / -1.7 / -2.9 %, and by
++3.2 / +1.8 / +3.5 % for the input negated (CL_delta_e +16 and -21 %);
+conditioned as below, within 0.7 % (CL_delta_e 0.5 %). On the JSBSim Cessna
+172P (``benchmarks/jsbsim_records.py``), noise-free, the elevator's known hold
+removed, 3-2-1-1 of 1.5 deg: -1.7 / -2.0 / -3.0 % and +1.7 / +2.6 / +1.2 %;
+conditioned -0.0 / -1.1 / -1.3 % and -0.2 / +1.4 / -0.8 %, the part that
+follows the sign down from 1.7 / 2.3 / 2.1 % to 0.1 / 1.2 / 0.2 % (JSBSim's
+pitching moment holds another second-order term: its residual follows alpha
+squared).
 
 :func:`condition_dynamic_pressure` subtracts from the measured alpha, q, az
 (and theta) the response of the fitted short period to the forcing
@@ -35,20 +42,22 @@ at the CG: the vane's lever taken out where the model has one) and the
 fitted derivatives (the quasi-steady parts): the records then obey the
 constant-coefficient model to first order in :math:`\epsilon`. It needs the
 airspeed (and, where recorded, the density) channel; one fit and one
-conditioning are enough (a second moves the Cm by under 0.03 % of their
-values on the records above). ``fit``, ``sample`` and ``diagnose`` condition
-with ``--dynamic-pressure auto``, from a fit of their model
+conditioning are enough (a second moves the Cm by under 0.05 % of their
+values on the JSBSim records above). Where that fit leaves a derivative
+outside its physical range the records are left as they are. ``fit``,
+``sample`` and ``diagnose`` condition with ``--dynamic-pressure auto``, from a
+fit of their model
 (:func:`downwash.estimation.dynamic_pressure.pressure_conditioned`). It is
-not the default:
-on the sixteen noisy JSBSim records of issue 23 (held input, skews, half in
-turbulence) it left ``sample``'s coverage of the Cm truth where it was (90 %
-intervals 32 of 48 either way; the calm c172p records' diagnose misses fell,
-s11 from -1.8/-2.1/-2.9 to -0.7/-1.6/-2.4 se) and sent diagnose on one
-weakly identified turbulent c310 doublet to another optimum; on the real
-ATTAS maneuvers 1 and 2 (``fit``, quasi-steady with the vane offset) it
-brought Cm_q and Cm_delta_e of the two together (differences 2.6 and 3.3
-combined se to 1.5 and 1.3) and Cm_alpha apart (0.3 to 2.7). The package's
-simulator flies the same products where asked (:func:`add_dynamic_pressure`,
+not the default: on the sixteen noisy JSBSim records of issue 23 (held input,
+skews, half in turbulence) it brought diagnose's final Cm closer (RMS miss
+1.40 to 1.25 of its se, 38 to 41 of 48 within 1.645) but took ``sample``'s
+90 % intervals from 32 to 26 of 48 (its time delay, sampled, takes more of
+the lag on the calm 172P: c172p s11 10.9 to 12.3 ms; ``benchmarks/RESULTS.md``);
+on the real ATTAS maneuvers 1 and
+2 (``fit``, quasi-steady with the vane offset) it brought Cm_q and
+Cm_delta_e of the two together (differences 2.6 and 3.3 combined se to 2.2
+and 1.7) and Cm_alpha apart (0.3 to 2.7). The package's simulator flies the
+same products where asked (:func:`add_dynamic_pressure`,
 ``simulate(..., dynamic_pressure=True)``).
 """
 
