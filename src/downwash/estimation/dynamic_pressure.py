@@ -74,7 +74,8 @@ class PressureConditioning:
 
 
 def pressure_conditioned(records: Sequence[Record], spectra: Sequence[Spectrum], model,
-                         fixed: Mapping[str, float] | None = None
+                         fixed: Mapping[str, float] | None = None,
+                         prior: Mapping[str, tuple[float, float]] | None = None
                          ) -> tuple[list[Record], list[Spectrum], PressureConditioning]:
     """Fit ``model`` to ``spectra``, condition the records with it, their spectra again.
 
@@ -84,9 +85,10 @@ def pressure_conditioned(records: Sequence[Record], spectra: Sequence[Spectrum],
     not determine it) the records are left as they were: a forcing built from
     such terms would wreck them (measured on a JSBSim doublet in moderate
     turbulence: a lift slope of 2e6 from the white fit). Returns the records,
-    their spectra and what was done.
+    their spectra and what was done. ``prior``: Gaussian priors of the fit
+    (the data-system nuisances' where the model has them).
     """
-    result = fit(list(spectra), model, fixed=fixed)
+    result = fit(list(spectra), model, fixed=fixed, prior=prior)
     terms = short_period_terms(model, result.theta)
     ranges = tuple(float(np.ptp(pressure_ratios(r)["moment"])) for r in records)
     wild = outside_physical_range(result)
