@@ -5,12 +5,37 @@ Import them by name (``from oracles import nonlinear_longitudinal``): the
 module in any folder under tests/ finds them.
 """
 
+import importlib.util
+import sys
+from pathlib import Path
+
 import numpy as np
 
 from downwash.aircraft import SEED_TRUTH
 
 GRAVITY = 9.80665
 """Standard gravity [m/s^2], written here for the oracles."""
+
+
+LONGITUDINAL_OUTPUTS = ("alpha", "q", "az", "airspeed", "theta")
+"""The four-state model's outputs, in order."""
+LONGITUDINAL_TRUTH = {"CL_alpha": 5.0, "CL_q": 5.0, "CL_delta_e": 0.5, "Cm_alpha": -1.0,
+                      "Cm_q": -15.0, "Cm_delta_e": -1.5, "CL_V": 0.1, "CD_V": 0.05,
+                      "CD_alpha": 0.4, "Cm_V": 0.02}
+"""An illustrative four-state truth on the seed aircraft (a light aircraft's derivatives)."""
+
+
+def jsbsim_generator():
+    """benchmarks/jsbsim_records.py as a module: the independent simulator's records and truth.
+
+    Needs jsbsim (the caller skips without it: ``pytest.importorskip("jsbsim")``).
+    """
+    spec = importlib.util.spec_from_file_location(
+        "jsbsim_records", Path(__file__).parents[1] / "benchmarks" / "jsbsim_records.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
 
 
 def truth_vector(model, truth=SEED_TRUTH, extra=None):

@@ -47,9 +47,7 @@ What is checked:
 """
 
 import dataclasses
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +58,7 @@ from downwash.estimation import fit
 from downwash.models import build_model
 from downwash.records import read_record
 from downwash.spectra import record_spectrum
+from oracles import jsbsim_generator
 
 DATA = Path(__file__).parent / "data" / "jsbsim"
 TRUTHS = json.loads((DATA / "truths.json").read_text(encoding="utf-8"))
@@ -251,11 +250,7 @@ def test_diagnose_final_answer_is_honest_on_a_weak_turbulent_doublet():
 def test_generator_reproduces_a_committed_record_live():
     """With jsbsim installed, the generator flies the same record (same truth and noise)."""
     pytest.importorskip("jsbsim")
-    spec = importlib.util.spec_from_file_location(
-        "jsbsim_records", Path(__file__).parents[1] / "benchmarks" / "jsbsim_records.py")
-    jr = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = jr  # its dataclasses look their module up
-    spec.loader.exec_module(jr)
+    jr = jsbsim_generator()
     name = CALM[0]
     case = next(c for c in jr.CASES if c.name == name)
     record, truth = jr.make_record(case)

@@ -10,10 +10,9 @@ from downwash.estimation.drift import State, fit_model, refit_drift, spectra_of
 from downwash.models import build_model
 from downwash.simulation import simulate
 from downwash.spectra.drift import remove_drift
+from oracles import LONGITUDINAL_OUTPUTS, LONGITUDINAL_TRUTH
 
-ALL = ("alpha", "q", "az", "airspeed", "theta")
-TRUTH = {"CL_alpha": 5.0, "CL_q": 5.0, "CL_delta_e": 0.5, "Cm_alpha": -1.0, "Cm_q": -15.0,
-         "Cm_delta_e": -1.5, "CL_V": 0.1, "CD_V": 0.05, "CD_alpha": 0.4, "Cm_V": 0.02}
+ALL, TRUTH = LONGITUDINAL_OUTPUTS, LONGITUDINAL_TRUTH
 DRIFT = {"q": 2e-4, "az": -4e-3}  # [rad/s^2], [m/s^3]
 BAND = (0.2, 10.0)  # [rad/s]
 

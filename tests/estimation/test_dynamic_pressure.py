@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,11 +26,14 @@ from downwash.simulation.dynamic_pressure import (
     short_period_terms,
 )
 from downwash.spectra import record_spectrum
-from oracles import nonlinear_longitudinal
+from oracles import (
+    LONGITUDINAL_OUTPUTS,
+    LONGITUDINAL_TRUTH,
+    jsbsim_generator,
+    nonlinear_longitudinal,
+)
 
-ALL = ("alpha", "q", "az", "airspeed", "theta")
-TRUTH = {"CL_alpha": 5.0, "CL_q": 5.0, "CL_delta_e": 0.5, "Cm_alpha": -1.0, "Cm_q": -15.0,
-         "Cm_delta_e": -1.5, "CL_V": 0.1, "CD_V": 0.05, "CD_alpha": 0.4, "Cm_V": 0.02}
+ALL, TRUTH = LONGITUDINAL_OUTPUTS, LONGITUDINAL_TRUTH
 BAND = (0.2, 10.0)  # [rad/s]
 
 
@@ -143,16 +143,6 @@ def test_fit_reports_the_conditioning(seed, tmp_path, capsys):
     assert abs(cm["auto"]) < 3 < abs(cm["off"])
 
 
-def _jsbsim_generator():
-    pytest.importorskip("jsbsim")
-    spec = importlib.util.spec_from_file_location(
-        "jsbsim_records", Path(__file__).parents[2] / "benchmarks" / "jsbsim_records.py")
-    jr = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = jr  # its dataclasses look their module up
-    spec.loader.exec_module(jr)
-    return jr
-
-
 def test_jsbsim_bias_follows_the_input_sign_less():
     """Independent truth: JSBSim's Cessna 172P, noise-free, the known hold removed.
 
@@ -163,7 +153,8 @@ def test_jsbsim_bias_follows_the_input_sign_less():
     second-order term of JSBSim's: its pitching moment's residual follows
     alpha squared).
     """
-    jr = _jsbsim_generator()
+    pytest.importorskip("jsbsim")
+    jr = jsbsim_generator()
     case0 = next(c for c in jr.CASES if c.name == "c172p-3211-none-s1")
     flight = jr.AIRCRAFT[case0.aircraft]
     truth = jr.truths(jr.trimmed(flight, seed=case0.seed), flight, case0)["tables"]
