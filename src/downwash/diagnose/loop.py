@@ -202,6 +202,10 @@ def diagnose(records, model: str | ShortPeriodModel = "quasi-steady", *, aircraf
         sensor positions, :func:`downwash.priors.nuisances.data_system_nuisances`,
         the priors ``sample`` uses); default built from the records' kinematic
         check and the aircraft.
+    dynamic_pressure : {"off", "auto"}
+        ``auto``: condition the records for the dynamic pressure's change
+        first (:mod:`downwash.simulation.dynamic_pressure`) where every one
+        measures airspeed; the result's ``dynamic_pressure`` says what was done.
 
     Returns
     -------
