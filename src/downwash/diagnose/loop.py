@@ -158,11 +158,9 @@ def diagnose(records, model: str | ShortPeriodModel = "quasi-steady", *, aircraf
     Parameters
     ----------
     records : sequence of downwash.records.Record
-        The maneuvers (joint likelihood; each has its own trim and end terms).
-        Their ``notes`` are never read.
+        The maneuvers (joint likelihood; own trim and end terms; notes not read).
     model : str or ShortPeriodModel
-        The starting model, e.g. ``"quasi-steady"`` or
-        ``"quasi-steady-dimensional"``.
+        The starting model, e.g. ``"quasi-steady"``.
     aircraft, flight : optional
         Override the first record's aircraft and flight condition.
     band : (float, float), optional
@@ -203,9 +201,8 @@ def diagnose(records, model: str | ShortPeriodModel = "quasi-steady", *, aircraf
         the priors ``sample`` uses); default built from the records' kinematic
         check and the aircraft.
     dynamic_pressure : {"off", "auto"}
-        ``auto``: condition the records for the dynamic pressure's change
-        first (:mod:`downwash.simulation.dynamic_pressure`) where every one
-        measures airspeed; the result's ``dynamic_pressure`` says what was done.
+        ``auto``: condition the records for the dynamic pressure's change first
+        (:mod:`downwash.simulation.dynamic_pressure`) where all measure airspeed.
 
     Returns
     -------
