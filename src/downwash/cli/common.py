@@ -641,15 +641,16 @@ def setup_model(records: Sequence[Record], name: str, aircraft: Aircraft,
                                       only=outputs)
     model = build_model(name, aircraft, flight, outputs=outputs)
     pressure = {}
-    if dynamic_pressure == "auto" and all("airspeed" in r.channels for r in records):
+    if dynamic_pressure != "off":
         # the conditioning flies the model with the simulation stage (its package loads
         # scipy.stats): only a run that asks for it imports them
-        from downwash.estimation.dynamic_pressure import pressure_conditioned
+        from downwash.estimation.dynamic_pressure import pressure_conditioned, wants_conditioning
 
-        with numerical_failure("the fit for the dynamic pressure's conditioning"):
-            records, spectra, done = pressure_conditioned(records, spectra, without_bias(model),
-                                                          fixed)
-        pressure = done.to_json()
+        if wants_conditioning(records, dynamic_pressure):
+            with numerical_failure("the fit for the dynamic pressure's conditioning"):
+                records, spectra, done = pressure_conditioned(records, spectra,
+                                                              without_bias(model), fixed)
+            pressure = done.to_json()
     if BIAS not in model.effect_names:
         return Setup(model, spectra, outputs, list(records), model.name, dynamic_pressure=pressure)
     if band is None:

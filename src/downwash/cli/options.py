@@ -26,6 +26,7 @@ from downwash.models.effects import EFFECTS
 __all__ = [
     "DEFAULT_AIRCRAFT",
     "DEFAULT_MODEL",
+    "DYNAMIC_PRESSURE_CHOICES",
     "EXIT_NOT_CONVERGED",
     "EXIT_STATUS_HELP",
     "FORCE_CHECKS_HELP",
@@ -35,6 +36,7 @@ __all__ = [
     "add_aircraft_option",
     "add_renamed_option",
     "add_band_options",
+    "add_dynamic_pressure_option",
     "add_model_option",
     "add_out_option",
     "add_outputs_option",
@@ -45,6 +47,10 @@ __all__ = [
     "parse_outputs",
     "resume_command",
 ]
+
+DYNAMIC_PRESSURE_CHOICES = ("off", "auto")
+"""``--dynamic-pressure``: ``off`` (the default) never conditions; ``auto`` where every
+record measures airspeed (:mod:`downwash.estimation.dynamic_pressure`)."""
 
 NOISE_MODEL_CHOICES = ("auto", *NOISE_MODELS)
 """The ``--noise-model`` choices of fit, sample and diagnose (auto: chosen from the residual)."""
@@ -254,7 +260,7 @@ def add_band_options(parser: argparse.ArgumentParser) -> None:
 
 def add_dynamic_pressure_option(parser: argparse.ArgumentParser) -> None:
     """Add ``--dynamic-pressure {off,auto}`` (the conditioning of fit, sample and diagnose)."""
-    parser.add_argument("--dynamic-pressure", choices=("off", "auto"), default="off",
+    parser.add_argument("--dynamic-pressure", choices=DYNAMIC_PRESSURE_CHOICES, default="off",
                         help="auto: where every record measures airspeed, take the dynamic "
                              "pressure's change over the maneuver out of alpha, q and az "
                              "with a fit of the model (its second-order products with "

@@ -23,11 +23,7 @@ from downwash.simulation.dynamic_pressure import (
 )
 from downwash.spectra.spectrum import Spectrum, record_spectrum
 
-__all__ = ["DYNAMIC_PRESSURE_CHOICES", "PressureConditioning", "pressure_conditioned",
-           "wants_conditioning"]
-
-DYNAMIC_PRESSURE_CHOICES = ("off", "auto")
-"""``off`` (the default): never condition; ``auto``: where every record measures airspeed."""
+__all__ = ["PressureConditioning", "pressure_conditioned", "wants_conditioning"]
 
 
 def wants_conditioning(records: Sequence[Record], choice: str = "off") -> bool:

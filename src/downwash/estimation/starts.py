@@ -170,12 +170,7 @@ def outside_physical_range(result: FitResult) -> list[str]:
     data do not determine the parameter; its Laplace mass (a flat direction
     running off to a derivative of a million) is no reason to prefer it.
     """
-    out = []
-    for name in result.free:
-        bounds = plausible_range(name)
-        if bounds is not None and not bounds[0] <= result.values[name] <= bounds[1]:
-            out.append(name)
-    return out
+    return [name for name, v, lo, hi in _ranged(result) if not lo <= v <= hi]
 
 
 def range_excess(result: FitResult) -> float:
@@ -186,12 +181,15 @@ def range_excess(result: FitResult) -> float:
     far more than a pitch damping 13 % past the range's end. Two optima of
     one model compare by it before their Laplace masses do.
     """
-    total = 0.0
+    return sum((float(np.log1p(max(lo - v, v - hi, 0.0) / (hi - lo)))
+                for _, v, lo, hi in _ranged(result)), 0.0)
+
+
+def _ranged(result: FitResult) -> list[tuple[str, float, float, float]]:
+    """``(name, estimate, low, high)`` of each free parameter that has a physical range."""
+    out = []
     for name in result.free:
         bounds = plausible_range(name)
-        if bounds is None:
-            continue
-        lo, hi = bounds
-        v = result.values[name]
-        total += float(np.log1p(max(lo - v, v - hi, 0.0) / (hi - lo)))
-    return total
+        if bounds is not None:
+            out.append((name, result.values[name], *bounds))
+    return out

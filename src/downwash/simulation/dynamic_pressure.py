@@ -68,18 +68,17 @@ from collections.abc import Mapping
 import numpy as np
 
 from downwash.records import Record
+from downwash.spectra.spectrum import trim_count
 
 __all__ = ["add_dynamic_pressure", "condition_dynamic_pressure", "pressure_ratios",
            "short_period_terms"]
-
-TRIM_SAMPLES = 5
-"""Samples averaged for the trim (as :func:`downwash.spectra.record_spectrum`)."""
 
 TERM_NAMES = ("Za", "Zq", "Zd", "Ma", "Mq", "Md", "alpha_q")
 
 
 def _trim(x: np.ndarray) -> float:
-    return float(np.mean(x[:max(1, min(TRIM_SAMPLES, x.size // 10))]))
+    """A channel's trim, as :func:`downwash.spectra.record_spectrum` takes it."""
+    return float(np.mean(x[:trim_count(x.size)]))
 
 
 def pressure_ratios(record: Record) -> dict[str, np.ndarray]:

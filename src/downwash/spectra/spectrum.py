@@ -44,7 +44,16 @@ from downwash.spectra.fourier import (
     independent_frequencies,
 )
 
-__all__ = ["Spectrum", "frequency_response_spectrum", "record_spectrum", "suggest_band"]
+__all__ = ["TRIM_SAMPLES", "Spectrum", "frequency_response_spectrum", "record_spectrum",
+           "suggest_band", "trim_count"]
+
+TRIM_SAMPLES = 5
+"""Initial samples averaged for each channel's trim (:func:`record_spectrum`'s default)."""
+
+
+def trim_count(n_samples: int, trim_samples: int = TRIM_SAMPLES) -> int:
+    """The samples a record of ``n_samples`` averages for its trim: at most a tenth of it."""
+    return max(1, min(trim_samples, n_samples // 10))
 
 
 @dataclass(frozen=True)
@@ -156,7 +165,7 @@ def frequency_response_spectrum(omega: np.ndarray, response: np.ndarray,
 
 def record_spectrum(record, band_rad_s: tuple[float, float] | None = None, *,
                     outputs: Sequence[str] | None = None, omega: np.ndarray | None = None,
-                    trim_samples: int = 5, end_terms: bool = True) -> Spectrum:
+                    trim_samples: int = TRIM_SAMPLES, end_terms: bool = True) -> Spectrum:
     """Fourier-transform a flight record on a band of independent frequencies.
 
     Parameters
@@ -193,7 +202,7 @@ def record_spectrum(record, band_rad_s: tuple[float, float] | None = None, *,
         raise SettingsError(f"{where}: band {lo:g}..{hi:g} rad/s holds only {omega.size} "
                             f"independent frequencies of this {duration:.3g} s record; "
                             "widen the band or use a longer record")
-    n0 = max(1, min(trim_samples, t.size // 10))
+    n0 = trim_count(t.size, trim_samples)
     hold = resolve_input_hold(record.data_system, record.channels["elevator"])
     spec, trim = _transformed(record, ("elevator", *names), n0, dt, omega, where,
                               held=hold.hold == "zoh")
