@@ -216,11 +216,31 @@ class _WhitenedResiduals:
     """The least-squares problem: whitened residuals of scaled free parameters, and the Jacobian.
 
     ``liks`` is replaced as the relaxation re-estimates the noise densities;
-    the residuals always read the current ones.
+    the residuals always read the current ones. The vector and the Jacobian
+    of the last point asked are kept until then: ``least_squares`` evaluates
+    both at its start and MINPACK again at the same point.
     """
 
     def __init__(self, liks: list[SpectrumLikelihood], pmap: ParameterMap, scale: np.ndarray):
-        self.liks, self.pmap, self.scale = liks, pmap, scale
+        self.pmap, self.scale = pmap, scale
+        self.liks = liks
+
+    @property
+    def liks(self) -> list[SpectrumLikelihood]:
+        """The maneuvers' likelihoods with the current noise densities."""
+        return self._liks
+
+    @liks.setter
+    def liks(self, liks: list[SpectrumLikelihood]) -> None:
+        self._liks = liks
+        self._last: dict[str, tuple[bytes, np.ndarray]] = {}
+
+    def _memo(self, kind: str, z: np.ndarray, compute) -> np.ndarray:
+        key = np.asarray(z, dtype=float).tobytes()
+        hit = self._last.get(kind)
+        if hit is None or hit[0] != key:
+            hit = self._last[kind] = (key, compute(z))
+        return hit[1].copy()
 
     def rows(self, z_batch: np.ndarray) -> np.ndarray:
         """Whitened residual vectors ``(B, M)`` of scaled parameter rows ``(B, n)``."""
@@ -236,19 +256,35 @@ class _WhitenedResiduals:
 
     def vector(self, z: np.ndarray) -> np.ndarray:
         """The residual vector of one scaled parameter row."""
-        return self.rows(z[None])[0]
+        return self._memo("vector", z, lambda z: self.rows(z[None])[0])
 
     def jacobian(self, z: np.ndarray) -> np.ndarray:
         """Forward differences as MINPACK's own, all n + 1 points in one batched call."""
+        return self._memo("jacobian", z, self._differences)
+
+    def _differences(self, z: np.ndarray) -> np.ndarray:
         h = _FD_STEP * np.maximum(np.abs(z), 1.0)
         rows = self.rows(np.vstack([z[None], z[None] + np.diag(h)]))
         return ((rows[1:] - rows[0]) / h[:, None]).T
+
+
+_TIGHT = 1e-12
+"""The last minimisation's ``ftol`` and ``xtol`` (and every one's ``gtol``)."""
+_LOOSE = 1e-4
+"""The loosest ``ftol`` and ``xtol`` of a minimisation while the noise densities still move."""
 
 
 def _relax(problem: _WhitenedResiduals, residual_vector, jacobian, x: np.ndarray,
            power: list[np.ndarray], max_relaxations: int, rtol: float, noise_floor: float,
            relax: bool):
     """Minimise with the noise densities held, re-estimate them, repeat until the cost settles.
+
+    While the densities move, each minimisation stops at a tolerance a tenth
+    of the cost's last relative change (at most ``_LOOSE``): an exact optimum
+    for densities about to change is work thrown away. Once the cost has
+    settled, one minimisation at ``_TIGHT`` ends it, so the optimum is the
+    one of full tolerance (estimates within 3e-3 of their se of minimising
+    to ``_TIGHT`` every time, on the flight and JSBSim records measured).
 
     Returns the free parameters, the last ``least_squares`` result and the
     number of relaxations; ``problem.liks`` ends with the final densities.
@@ -257,9 +293,10 @@ def _relax(problem: _WhitenedResiduals, residual_vector, jacobian, x: np.ndarray
     cost_prev = np.inf
     result = None
     iterations = 0
+    tol = _LOOSE if relax else _TIGHT
     for iterations in range(1, max_relaxations + 1):  # noqa: B007
         result = optimize.least_squares(residual_vector, x / scale, jac=jacobian, method="lm",
-                                        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=4000)
+                                        xtol=tol, ftol=tol, gtol=_TIGHT, max_nfev=4000)
         x = result.x * scale
         full = pmap.expand(x[None])
         if not relax:
@@ -269,8 +306,10 @@ def _relax(problem: _WhitenedResiduals, residual_vector, jacobian, x: np.ndarray
                    for lk, p in zip(liks, power, strict=True)]
         cost = sum(lk.noise_model.log_det_cost(p) for lk, p in zip(liks, new_psd, strict=True))
         problem.liks = [lk.with_noise(p) for lk, p in zip(liks, new_psd, strict=True)]
-        if abs(cost - cost_prev) <= rtol * max(1.0, abs(cost)):
+        change = abs(cost - cost_prev) / max(1.0, abs(cost))
+        if change <= rtol and tol == _TIGHT:
             break
+        tol = _TIGHT if change <= rtol else float(np.clip(0.1 * change, _TIGHT, _LOOSE))
         cost_prev = cost
     return x, result, iterations
 
@@ -300,7 +339,8 @@ def _fit_result(spectra: list[Spectrum], model: ShortPeriodModel, problem: _Whit
                     ", ".join(collinear))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
-    corr = np.nan_to_num(corr)
+    # a singular information (``collinear``) leaves rounding noise of any size here
+    corr = np.clip(np.nan_to_num(corr), -1.0, 1.0)
     np.fill_diagonal(corr, 1.0)
     cost, loglik = _cost_and_loglik(liks, theta)
     lo = min(s.omega[0] for s in spectra)
