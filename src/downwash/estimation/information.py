@@ -273,10 +273,39 @@ def score_operators(x: np.ndarray, inv: np.ndarray) -> np.ndarray:
     eye = np.eye(hat.shape[-1])
     # (I - H_ff)^-1 w_f; a frequency that alone determines a parameter (H_ff -> I)
     # is held at leverage 0.999 rather than dividing by zero
-    lev, vec = np.linalg.eigh(eye - hat)
-    lev = np.clip(lev, 1e-3, None)
-    inverse = (vec / lev[..., None, :]) @ np.swapaxes(vec, -1, -2)
-    return 2.0 * (x @ inverse)
+    return 2.0 * (x @ _inverse_above(eye - hat, 1e-3))
+
+
+def _inverse_above(m: np.ndarray, floor: float) -> np.ndarray:
+    """Inverses of symmetric matrices ``(..., n, n)`` with their eigenvalues held at ``floor`` or above.
+
+    Where every eigenvalue of the batch lies above ``floor`` (``m - floor I``
+    has a Cholesky factor), there is nothing to hold and the plain inverse is
+    the answer, at a fifth of the eigendecompositions' cost.
+    """
+    try:
+        np.linalg.cholesky(m - floor * np.eye(m.shape[-1]))
+    except np.linalg.LinAlgError:
+        lev, vec = np.linalg.eigh(m)
+        lev = np.clip(lev, floor, None)
+        return (vec / lev[..., None, :]) @ np.swapaxes(vec, -1, -2)
+    return np.linalg.inv(m)
+
+
+def inverse_information(info: np.ndarray) -> np.ndarray:
+    """Pseudo-inverses of symmetric information matrices ``(..., k, k)``, as ``pinv(hermitian=True)``.
+
+    Where the whole batch is well conditioned (``info - 1e-12 tr(info) I`` has
+    a Cholesky factor, so no eigenvalue falls under ``pinv``'s cut-off) the
+    plain inverse, which is the same and six times cheaper; else ``pinv``.
+    """
+    info = np.asarray(info, dtype=float)
+    trace = np.trace(info, axis1=-2, axis2=-1)[..., None, None]
+    try:
+        np.linalg.cholesky(info - 1e-12 * trace * np.eye(info.shape[-1]))
+    except np.linalg.LinAlgError:
+        return np.linalg.pinv(info, hermitian=True)
+    return np.linalg.inv(info)
 
 
 def cluster_meats(operators: Sequence[np.ndarray], white_residuals: Sequence[np.ndarray]

@@ -48,6 +48,7 @@ import numpy as np
 from downwash.estimation.information import (
     cluster_meats,
     derivative_steps,
+    inverse_information,
     prediction_jacobian,
     score_operators,
     stacked_columns,
@@ -213,7 +214,7 @@ def _chunk_statistics(white: list[np.ndarray], groups: list[tuple[np.ndarray, bo
         chol = [c @ _band_cholesky(r, band_of, correlated)
                 for c, r, (band_of, correlated) in zip(chol, resid, groups, strict=True)]
     cols, resid, info = _weighted_fit(white, noise, chol, groups, prior)
-    cov = np.linalg.pinv(info, hermitian=True)  # (D, k, k)
+    cov = inverse_information(info)  # (D, k, k)
     meat = prior
     for xw, r in zip(cols, resid, strict=True):
         x = stacked_columns(xw)  # (D, nf, k, 2p)
@@ -229,19 +230,30 @@ def _weighted_fit(white, noise, chol, groups, prior):
     """Columns and noise re-whitened by each draw's levels, its fit's residual and information.
 
     ``prior``: the prior precision matrix added to the information (zero for an ML fit).
+    The sums over outputs and frequencies are real matrix products of the
+    stacked real and imaginary parts (``Re(a^H b) = a_r^T b_r + a_i^T b_i``).
     """
     cols, errs = [], []
-    for j, e, c, (band_of, _) in zip(white, noise, chol, groups, strict=True):
+    for j, e, c, (band_of, correlated) in zip(white, noise, chol, groups, strict=True):
         inv = np.linalg.inv(c)[:, band_of]  # (D, nf, p, p)
-        cols.append(np.einsum("dfop,kpf->dkof", inv, j, optimize=True))
-        errs.append(np.einsum("dfop,dpf->dof", inv, e, optimize=True))
-    info = prior + sum(2.0 * np.einsum("dkof,dlof->dkl", xw.conj(), xw).real for xw in cols)
-    score = sum(2.0 * np.einsum("dkof,dof->dk", xw.conj(), e).real
-                for xw, e in zip(cols, errs, strict=True))
-    # pinv, not solve: a parameter the record does not inform (a zero column,
-    # as the alpha-dot model's on some records) leaves ``info`` singular
-    step = (np.linalg.pinv(info, hermitian=True) @ score[..., None])[..., 0]
-    resid = [e - np.einsum("dkof,dk->dof", xw, step) for xw, e in zip(cols, errs, strict=True)]
+        if correlated:
+            cols.append(np.einsum("dfop,kpf->dkof", inv, j, optimize=True))
+            errs.append(np.einsum("dfop,dpf->dof", inv, e, optimize=True))
+        else:  # the levels' factors are diagonal
+            scale = np.moveaxis(np.einsum("dfoo->dfo", inv), -1, -2)  # (D, p, nf)
+            cols.append(scale[:, None] * j[None])
+            errs.append(scale * e)
+    n_draws, k = cols[0].shape[:2]
+    stacked = [np.concatenate([xw.real, xw.imag], axis=-1).reshape(n_draws, k, -1)
+               for xw in cols]
+    info = prior + sum(2.0 * (x @ np.swapaxes(x, -1, -2)) for x in stacked)
+    score = sum(2.0 * (x @ np.concatenate([e.real, e.imag], axis=-1).reshape(n_draws, -1, 1))
+                for x, e in zip(stacked, errs, strict=True))[..., 0]
+    # a pseudo-inverse where needed: a parameter the record does not inform (a zero
+    # column, as the alpha-dot model's on some records) leaves ``info`` singular
+    step = (inverse_information(info) @ score[..., None])[..., 0]
+    resid = [e - (step[:, None, :] @ xw.reshape(n_draws, k, -1)).reshape(e.shape)
+             for xw, e in zip(cols, errs, strict=True)]
     return cols, resid, info
 
 
