@@ -277,7 +277,7 @@ def score_operators(x: np.ndarray, inv: np.ndarray) -> np.ndarray:
 
 
 def _inverse_above(m: np.ndarray, floor: float) -> np.ndarray:
-    """Inverses of symmetric matrices ``(..., n, n)`` with their eigenvalues held at ``floor`` or above.
+    """Inverses of symmetric matrices ``(..., n, n)``, their eigenvalues held at ``floor`` or more.
 
     Where every eigenvalue of the batch lies above ``floor`` (``m - floor I``
     has a Cholesky factor), there is nothing to hold and the plain inverse is
@@ -293,7 +293,7 @@ def _inverse_above(m: np.ndarray, floor: float) -> np.ndarray:
 
 
 def inverse_information(info: np.ndarray) -> np.ndarray:
-    """Pseudo-inverses of symmetric information matrices ``(..., k, k)``, as ``pinv(hermitian=True)``.
+    """Pseudo-inverses of symmetric information matrices ``(..., k, k)`` (``pinv(hermitian=True)``).
 
     Where the whole batch is well conditioned (``info - 1e-12 tr(info) I`` has
     a Cholesky factor, so no eigenvalue falls under ``pinv``'s cut-off) the
