@@ -7,6 +7,7 @@ and the run's facts) and hands them to it.
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 from collections.abc import Mapping
@@ -24,6 +25,12 @@ _PACKAGES = ("downwash", "numpy", "scipy", "emcee", "arviz", "arviz-base", "arvi
 
 def package_versions() -> dict[str, str]:
     """Installed versions of downwash and its scientific dependencies."""
+    return dict(_versions())
+
+
+@functools.cache
+def _versions() -> dict[str, str]:
+    """The versions, read once per process (12 ms of metadata lookups each time)."""
     out = {"python": sys.version.split()[0]}
     for name in _PACKAGES:
         try:
