@@ -241,3 +241,28 @@ def test_noise_robust_errors_hold_where_the_noise_model_is_rough():
         z_robust += [((robust[n][0] - v) / robust[n][1]) ** 2 for n, v in truth.items()]
     assert np.mean(z_model) > 1.5, np.mean(z_model)
     assert 0.7 < np.mean(z_robust) < 1.4, np.mean(z_robust)
+
+
+@pytest.mark.parametrize("noise_model", ["white", "bands-correlated"])
+def test_the_relaxation_ends_at_an_exact_optimum(noise_model):
+    """The relaxation minimises loosely while the noise densities move, then once tightly.
+
+    Refitted from its own optimum with its final densities held, the fit does
+    not move: every estimate within 2e-5 of its standard error (a JSBSim c310
+    record in turbulence, where the relaxation takes most steps; 1.4e-6 and
+    6e-6 measured, 7.7e-4 and 3.1e-5 with every minimisation stopped at 1e-4).
+    The densities of a correlated model are complex and are held as given.
+    """
+    from pathlib import Path
+
+    from downwash.records import read_record
+
+    rec = read_record(Path(__file__).parents[1] / "data" / "jsbsim" / "c310-3211-moderate-s5.csv")
+    spec = record_spectrum(rec, (0.2 * np.pi, 12.0))
+    model = build_model("quasi-steady", rec.aircraft, rec.flight)
+    first = fit(spec, model, noise_model=noise_model, start={})
+    again = fit(spec, model, noise_model=noise_model, start=first.values,
+                noise_psd=[np.asarray(first.noise_levels[0])])
+    assert first.n_iterations > 2
+    z = (again.estimates - first.estimates) / first.standard_errors
+    assert np.max(np.abs(z)) < 2e-5, dict(zip(first.free, z, strict=True))

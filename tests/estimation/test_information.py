@@ -214,3 +214,26 @@ def test_fit_with_a_prior_has_the_deletion_sandwich():
     np.testing.assert_allclose(res.covariance, bread, rtol=1e-6)
     np.testing.assert_allclose(res.covariance_corrected, expected, rtol=1e-4,
                                atol=1e-6 * np.abs(expected).max())
+
+
+def test_the_fast_inverses_are_the_pseudo_and_held_inverses():
+    """``inverse_information`` is ``pinv(hermitian=True)`` on good and singular batches;
+    ``score_operators``' held inverse is the eigenvalue-clipped one on both branches."""
+    from downwash.estimation.information import _inverse_above, inverse_information
+
+    rng = np.random.default_rng(4)
+    a = rng.standard_normal((50, 7, 12))
+    good = a @ np.swapaxes(a, -1, -2)
+    singular = good.copy()
+    singular[3, :, 2] = singular[3, 2, :] = 0.0  # a parameter the record does not inform
+    for info in (good, singular):
+        np.testing.assert_allclose(inverse_information(info),
+                                   np.linalg.pinv(info, hermitian=True), rtol=1e-8, atol=1e-12)
+    b = rng.standard_normal((40, 6, 9))
+    small = np.eye(6) - 0.05 * b @ np.swapaxes(b, -1, -2) / 9  # eigenvalues near 1
+    large = small.copy()
+    large[5] = np.eye(6) - np.diag([0.9995, 0, 0, 0, 0, 0])  # one eigenvalue under 1e-3
+    for m in (small, large):
+        lev, vec = np.linalg.eigh(m)
+        held = (vec / np.clip(lev, 1e-3, None)[..., None, :]) @ np.swapaxes(vec, -1, -2)
+        np.testing.assert_allclose(_inverse_above(m, 1e-3), held, rtol=1e-8, atol=1e-10)

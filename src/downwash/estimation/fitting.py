@@ -187,7 +187,9 @@ def _fit_from(spectra: list[Spectrum], model: ShortPeriodModel, start: Mapping[s
     if noise_psd is None:
         psd = [1e-2 * p for p in power]
     else:
-        psd = [np.asarray(p, dtype=float) for p in noise_psd]
+        # a correlated model's levels are Hermitian covariances: complex, kept so
+        psd = [np.asarray(p, dtype=complex if np.iscomplexobj(p) else float)
+               for p in noise_psd]
     liks = [SpectrumLikelihood.for_outputs(s, model, **spec.options(), noise_psd=p)
             for s, p in zip(spectra, psd, strict=True)]
     if noise_psd is None:
