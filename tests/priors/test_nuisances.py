@@ -223,33 +223,6 @@ def test_diagnose_and_sample_agree(skewed):
         assert 0.5 < se / x.std() < 2.0, name
 
 
-def test_without_a_length_the_tail_arm_bounds_the_sensors():
-    """An aircraft file with a tail arm and no length (as JSBSim's sidecars): the sensors lie
-    within the tail arm over 0.35 of the CG (the shortest tail-arm fraction of the length the
-    priors allow); a vane estimate beyond it is an error. JSBSim's Cessna 172P in turbulence
-    put the vane 14-18 m behind the CG (its 4.8 m tail arm gives 13.7 m)."""
-    from downwash.priors.nuisances import outside_aircraft
-
-    jsb = Aircraft(name="c172p", mass=853.0, pitch_inertia=1877.0, wing_area=16.2,
-                   wing_chord=1.49, tail_arm=4.785)
-    reach, phrase = jsb.reach
-    assert reach == pytest.approx(4.785 / 0.35)
-    assert "no length" in phrase and "tail arm" in phrase
-    ns = data_system_nuisances([_priors()], build_model("quasi-steady", jsb, FC))
-    vane = ns.get("vane_offset")
-    assert vane.table["distribution"] == "Uniform"
-    assert vane.bounds == pytest.approx((-reach, reach))
-    assert "tail arm" in vane.source
-    assert outside_aircraft({"vane_offset": [-14.1, 2.8]}, jsb)
-    assert not outside_aircraft({"vane_offset": [-9.0, 4.3]}, jsb)
-    # the length wins where it is given; neither: the effect's own range, nothing flagged
-    assert Aircraft(**{**jsb.__dict__, "length": 8.28}).reach[0] == 8.28
-    none = Aircraft(name="n", mass=853.0, pitch_inertia=1877.0, wing_area=16.2, wing_chord=1.49)
-    assert none.reach is None and not outside_aircraft({"vane_offset": [-40.0, 1.0]}, none)
-    free = data_system_nuisances([_priors()], build_model("quasi-steady", none, FC))
-    assert free.get("vane_offset").bounds == (-20.0, 20.0)
-
-
 def test_a_vane_outside_the_aircraft_is_an_error_not_an_answer():
     """A 9 m vane lever on an aircraft of 6 m: diagnose holds it at the bound and says so."""
     short = Aircraft(**{**AC.__dict__, "length": 6.0})

@@ -456,15 +456,13 @@ def _channel_skew(parameter: str, channel: str, p: NuisancePriors) -> Nuisance |
 def _position(parameter: str, p: NuisancePriors, aircraft: Aircraft | None
               ) -> Nuisance | str:
     """A sensor's position (the vane's effective lever, the accelerometer's x)."""
-    reach = (aircraft.reach if aircraft is not None else
-             None if p.length_m is None else (p.length_m, f"the {p.length_m:.4g} m aircraft"))
-    length = None if reach is None else reach[0]
+    length = aircraft.length if aircraft is not None else p.length_m
     sensors = aircraft.sensors if aircraft is not None else None
     what = "vane" if parameter == "vane_offset" else "accelerometer"
     key = "vane_x" if parameter == "vane_offset" else "accelerometer_x"
     x = sensors.position(key) if sensors is not None else getattr(p, f"{key}_m")
     bounds = (-length, length) if length is not None else (-math.inf, math.inf)
-    inside = f"inside {reach[1]}" if reach is not None else ""
+    inside = f"inside the {length:.4g} m aircraft" if length is not None else ""
     if x is None and parameter == "accelerometer_offset":
         return ("accelerometer_offset: the aircraft gives no accelerometer position: taken at "
                 "the CG (with alpha, q and az measured its position trades with the "
@@ -473,8 +471,7 @@ def _position(parameter: str, p: NuisancePriors, aircraft: Aircraft | None
         if length is None:
             lo, hi = (EFFECTS[NUISANCE_EFFECTS[parameter]].default_priors[parameter][k]
                       for k in ("minimum", "maximum"))
-            source = (f"{what} position not given, nor the aircraft's length or tail arm: "
-                      "the effect's range")
+            source = f"{what} position not given, nor the aircraft's length: the effect's range"
         else:
             lo, hi = -length, length
             source = f"{what} position not given: anywhere {inside}"
@@ -536,20 +533,18 @@ def outside_aircraft(estimates: Mapping[str, Sequence[float]], aircraft: Aircraf
 
     ``vane_offset`` and ``accelerometer_offset`` estimates outside the aircraft
     are an error of the report, not an answer, whether the model's own effect
-    or a nuisance holds the parameter (the aircraft's :attr:`~downwash.aircraft.Aircraft.reach`:
-    its length, else a bound from its tail arm); nothing where it gives neither.
+    or a nuisance holds the parameter; nothing where the aircraft gives no length.
     """
-    reach = aircraft.reach if aircraft is not None else None
-    if reach is None:
+    length = aircraft.length if aircraft is not None else None
+    if length is None:
         return []
-    length, phrase = reach
     out = []
     for name in ("vane_offset", "accelerometer_offset"):
         if name in estimates:
             value, se = (float(x) for x in estimates[name][:2])
             if abs(value) > length:
                 out.append(f"{name} = {value:.4g} +- {se:.2g} m: farther from the CG than "
-                           f"{phrase} is long, so not a sensor position; "
+                           f"the {length:.4g} m aircraft is long, so not a sensor position; "
                            "the model misses something the data hold (a lag in the channel, "
                            "an effect not modelled)")
     return out
