@@ -20,8 +20,9 @@ from downwash.models import ParameterMap
 from downwash.models.effects import typical_scale
 
 __all__ = ["cluster_leverage", "cluster_meats", "cluster_robust_meat", "fisher_information",
-           "information_matrix", "noise_information", "prediction_jacobian", "profiled_jacobian",
-           "score_operators", "score_vector", "stacked_columns"]
+           "information_matrix", "inverse_information", "noise_information",
+           "prediction_jacobian", "profiled_jacobian", "score_operators", "score_vector",
+           "stacked_columns"]
 
 
 def prediction_jacobian(likelihoods, pmap: ParameterMap, free: np.ndarray,
