@@ -143,6 +143,12 @@ class FlightCondition:
         return 0.5 * self.density * self.airspeed**2
 
 
+TAIL_ARM_OF_LENGTH = (0.45, 0.05)
+"""A conventional aircraft's tail arm as a fraction of its overall length, mean and sd [-]
+(Cessna 172 0.58, ATTAS 0.46, Twin Otter about 0.45): the prior's tail arm where a file
+gives only the length, and the bound of a sensor position where it gives only the tail arm."""
+
+
 @dataclass(frozen=True)
 class Aircraft:
     """Geometry and mass properties of an aircraft.
@@ -215,6 +221,25 @@ class Aircraft:
         if self.tail_arm is None:
             raise AircraftFileError(f"aircraft {self.name!r}: tail_arm is not given")
         return self.tail_arm / self.wing_chord
+
+    @property
+    def reach(self) -> tuple[float, str] | None:
+        """How far from the CG a sensor can sit [m], and what says so; None where nothing does.
+
+        The length where the file gives it. Else, from the tail arm, the length
+        of an aircraft whose tail arm is the shortest fraction of its length the
+        package's priors allow (:data:`TAIL_ARM_OF_LENGTH`, two sd short: the
+        tail arm over 0.35; a Cessna 172's 4.8 m tail arm gives 13.7 m for its
+        8.3 m).
+        """
+        if self.length is not None:
+            return self.length, f"the {self.length:.4g} m aircraft"
+        if self.tail_arm is None:
+            return None
+        fraction = TAIL_ARM_OF_LENGTH[0] - 2.0 * TAIL_ARM_OF_LENGTH[1]
+        reach = self.tail_arm / fraction
+        return reach, (f"the aircraft, at most {reach:.3g} m long (the file gives no length: "
+                       f"its {self.tail_arm:.3g} m tail arm over {fraction:g})")
 
     @property
     def span(self) -> float | None:

@@ -223,6 +223,38 @@ def test_diagnose_and_sample_agree(skewed):
         assert 0.5 < se / x.std() < 2.0, name
 
 
+def test_without_a_length_the_tail_arm_judges_a_sensor_estimate():
+    """A file with a tail arm and no length (as JSBSim's sidecars): a vane estimate farther from
+    the CG than the tail arm over 0.35 (the shortest tail-arm fraction of the length the priors
+    allow) is an error; the prior stays the effect's range. JSBSim's Cessna 172P in turbulence
+    put the vane 9-18 m behind the CG (its 4.8 m tail arm gives 13.7 m; it is 8.3 m long)."""
+    from downwash.priors.nuisances import outside_aircraft
+    from downwash.results.summary import _nuisances
+
+    jsb = Aircraft(name="c172p", mass=853.0, pitch_inertia=1877.0, wing_area=16.2,
+                   wing_chord=1.49, tail_arm=4.785)
+    reach, phrase = jsb.reach
+    assert reach == pytest.approx(4.785 / 0.35)
+    assert "no length" in phrase and "tail arm" in phrase
+    vane = data_system_nuisances([_priors()], build_model("quasi-steady", jsb, FC)).get(
+        "vane_offset")
+    assert vane.bounds == (-20.0, 20.0)  # the prior is not bounded by the guess
+    flagged = outside_aircraft({"vane_offset": [-14.1, 2.8]}, jsb)
+    assert len(flagged) == 1 and "13.7 m long" in flagged[0]
+    assert not outside_aircraft({"vane_offset": [-9.0, 4.3]}, jsb)
+    assert Aircraft(**{**jsb.__dict__, "length": 8.28}).reach[0] == 8.28
+    bare = Aircraft(name="n", mass=853.0, pitch_inertia=1877.0, wing_area=16.2, wing_chord=1.49)
+    assert bare.reach is None and not outside_aircraft({"vane_offset": [-40.0, 1.0]}, bare)
+    # sample's summary says so beside its posterior
+    stored = {"sampled": ["vane_offset"], "nuisances": [
+        {"parameter": "vane_offset", "prior": vane.table, "source": vane.source,
+         "bounds": list(vane.bounds)}]}
+    row = {"mean": -14.1, "sd": 2.8, "q05": -18.7, "q95": -9.5, "unit": "m"}
+    summary = _nuisances(stored, {"vane_offset": row}, jsb)
+    assert any("not a sensor position" in p for p in summary["problems"])
+    assert not _nuisances(stored, {"vane_offset": {**row, "mean": -3.0}}, jsb)["problems"]
+
+
 def test_a_vane_outside_the_aircraft_is_an_error_not_an_answer():
     """A 9 m vane lever on an aircraft of 6 m: diagnose holds it at the bound and says so."""
     short = Aircraft(**{**AC.__dict__, "length": 6.0})

@@ -238,9 +238,9 @@ def check_record(record: Record, *, aircraft: Aircraft | None = None) -> Compati
         check = KinematicCheck(record.source or record.name or "record", {}, None, 0, None,
                                None, (), notes=(f"the check could not be computed ({exc})",))
     units, q_fix = _units(check)
-    length = aircraft.length if aircraft is not None else None
+    reach = aircraft.reach if aircraft is not None else None
     findings = (_closure(check) + units + _undetermined(check) + _scales(check, q_fix)
-                + _skews(check, record.dt, length))
+                + _skews(check, record.dt, reach))
     findings.sort(key=lambda f: not f.fatal)
     return CompatibilityReport(check, tuple(findings), _priors(record, check, aircraft))
 
@@ -453,12 +453,13 @@ def _scales(check: KinematicCheck, q_fix: float) -> list[Finding]:
     return out
 
 
-def _skews(check: KinematicCheck, dt: float, length: float | None) -> list[Finding]:
+def _skews(check: KinematicCheck, dt: float, reach: tuple[float, str] | None
+           ) -> list[Finding]:
     """Skews relative to q larger than half a sample and three standard errors.
 
     Alpha's may be a vane ahead of the accelerometer instead (``d/U`` late): the
     sentence says where that vane would be, and whether that is inside the
-    aircraft (``length``).
+    aircraft (``reach``: its length and what says so, :attr:`Aircraft.reach`).
     """
     out = []
     for name, est in check.channels.items():
@@ -474,8 +475,8 @@ def _skews(check: KinematicCheck, dt: float, length: float | None) -> list[Findi
                 side = "ahead of" if ahead >= 0 else "behind"
                 text += (f" (or, if it is the vane's position, a vane {abs(ahead):.3g} m {side} "
                          "the accelerometer")
-                if length is not None and abs(ahead) > length:
-                    text += (f", outside the {length:.3g} m aircraft: a lag in the alpha "
+                if reach is not None and abs(ahead) > reach[0]:
+                    text += (f", outside {reach[1]}: a lag in the alpha "
                              "channel, not a position")
                 text += ")"
             out.append(Finding(name, "skew", False, text))

@@ -59,7 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from downwash.aircraft import Aircraft, FlightCondition
+from downwash.aircraft import TAIL_ARM_OF_LENGTH, Aircraft, FlightCondition
 from downwash.models import ShortPeriodModel, parameter_latex, parameter_unit
 from downwash.models.effects import EFFECTS
 from downwash.models.forms import DIMENSIONAL_OF, derivative_kinds
@@ -91,7 +91,6 @@ _ELEVATOR_TAU = (0.6, 0.2)
 _WING_FUSELAGE_DAMPING = (1.1, 0.1)
 _TAIL_VOLUME = (0.7, 0.2)
 _TAIL_ASPECT = (4.0, 0.8)
-_TAIL_ARM_OF_LENGTH = (0.45, 0.05)
 _DEFAULT_FLIGHT = FlightCondition(airspeed=50.0, density=1.225)
 _WIDTH = 88  # characters of a comment line of the written prior file
 
@@ -151,8 +150,8 @@ def _tail_arm(aircraft: Aircraft, rng, n: int, inputs: list[str]) -> np.ndarray 
         return _normal(rng, (aircraft.tail_arm, tol), n, aircraft.wing_chord * 1.05)
     if aircraft.length is None:
         return None
-    mean, sd = (f * aircraft.length for f in _TAIL_ARM_OF_LENGTH)
-    inputs.append(f"tail arm l = {mean:.3g} +- {sd:.2g} m: {_TAIL_ARM_OF_LENGTH[0]:g} of the "
+    mean, sd = (f * aircraft.length for f in TAIL_ARM_OF_LENGTH)
+    inputs.append(f"tail arm l = {mean:.3g} +- {sd:.2g} m: {TAIL_ARM_OF_LENGTH[0]:g} of the "
                   f"length {aircraft.length:g} m (the file gives no tail_arm)")
     return _normal(rng, (mean, sd), n, aircraft.wing_chord * 1.05)
 

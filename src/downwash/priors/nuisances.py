@@ -533,18 +533,23 @@ def outside_aircraft(estimates: Mapping[str, Sequence[float]], aircraft: Aircraf
 
     ``vane_offset`` and ``accelerometer_offset`` estimates outside the aircraft
     are an error of the report, not an answer, whether the model's own effect
-    or a nuisance holds the parameter; nothing where the aircraft gives no length.
+    or a nuisance holds the parameter. The aircraft's
+    :attr:`~downwash.aircraft.Aircraft.reach` says how far is outside: its
+    length, else a bound from its tail arm (the prior of a position is then
+    the effect's range: this only judges the estimate); nothing where the
+    aircraft gives neither.
     """
-    length = aircraft.length if aircraft is not None else None
-    if length is None:
+    reach = aircraft.reach if aircraft is not None else None
+    if reach is None:
         return []
+    length, phrase = reach
     out = []
     for name in ("vane_offset", "accelerometer_offset"):
         if name in estimates:
             value, se = (float(x) for x in estimates[name][:2])
             if abs(value) > length:
                 out.append(f"{name} = {value:.4g} +- {se:.2g} m: farther from the CG than "
-                           f"the {length:.4g} m aircraft is long, so not a sensor position; "
+                           f"{phrase} is long, so not a sensor position; "
                            "the model misses something the data hold (a lag in the channel, "
                            "an effect not modelled)")
     return out

@@ -7,8 +7,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from downwash.aircraft import Aircraft, parse_aircraft
 from downwash.errors import RecordError
 from downwash.models import parameter_unit
+from downwash.priors.nuisances import outside_aircraft
 from downwash.results import schema
 
 __all__ = ["loo_compare", "summarize"]
@@ -123,7 +125,7 @@ def summarize(tree) -> dict:
         out["dynamic_pressure"] = pressure
     nuisances = schema.attr_json(tree, schema.DATA_SYSTEM_NUISANCES)
     if nuisances:
-        out["nuisances"] = _nuisances(nuisances, out["parameters"])
+        out["nuisances"] = _nuisances(nuisances, out["parameters"], _stored_aircraft(tree))
     cov = schema.ml_covariance(tree)
     if cov is not None:
         cov_names, c = cov
@@ -138,13 +140,23 @@ NEAR_BOUND_SD = 1.0
 bound is pressed against it: the data want it outside (an error of the report)."""
 
 
-def _nuisances(stored: dict, params: Mapping[str, dict]) -> dict:
+def _stored_aircraft(tree) -> Aircraft | None:
+    """The result's aircraft (its ``aircraft`` attribute), or None where it has none."""
+    text = tree.attrs.get(schema.AIRCRAFT)
+    return None if not text else parse_aircraft(json.loads(text), "<stored aircraft>")[0]
+
+
+def _nuisances(stored: dict, params: Mapping[str, dict], aircraft: Aircraft | None = None
+               ) -> dict:
     """The summary's ``nuisances``: what was sampled, each prior, posterior and problem.
 
     ``problems`` holds a sentence for each sampled nuisance whose posterior
     presses against a finite physical bound (a vane outside the aircraft, an
-    input delay below its tolerance): not an answer, but the sign that the
-    model misses something the data hold.
+    input delay below its tolerance), and for a sensor position whose
+    posterior mean lies outside the aircraft
+    (:func:`~downwash.priors.nuisances.outside_aircraft`: beyond its length,
+    or the bound its tail arm gives where it gives no length): not an answer,
+    but the sign that the model misses something the data hold.
     """
     out = {"sampled": list(stored.get("sampled", [])), "fixed": stored.get("fixed", {}),
            "notes": list(stored.get("notes", [])), "priors": {}, "posterior": {},
@@ -164,6 +176,8 @@ def _nuisances(stored: dict, params: Mapping[str, dict]) -> dict:
                     f"{row.get('unit') or ''} presses against its physical bound {bound:.4g} "
                     f"({n['source']}): not an answer; the model misses something the data "
                     "hold")
+    out["problems"] += outside_aircraft(
+        {n: [row["mean"], row["sd"]] for n, row in out["posterior"].items()}, aircraft)
     return out
 
 
