@@ -85,6 +85,7 @@ __all__ = [
     "LIMIT_KEYS",
     "SENSOR_KEYS",
     "STANDARD_GRAVITY",
+    "TAIL_ARM_OF_LENGTH",
     "FlightLimits",
     "ReferenceDerivatives",
     "SensorPositions",
