@@ -19,10 +19,8 @@ Run: ``python benchmarks/jsbsim_turbulence.py [--cases c172p:light:14 ...] [--ou
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import platform
-import sys
 import time as clock
 from pathlib import Path
 
@@ -36,14 +34,6 @@ from downwash.spectra import record_spectrum
 
 HERE = Path(__file__).parent
 DEFAULT_CASES = ("c172p:light:14", "c172p:moderate:15", "c310:light:14", "c310:moderate:15")
-
-
-def _records_module():
-    spec = importlib.util.spec_from_file_location("jsbsim_records", HERE / "jsbsim_records.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
 
 
 def fly_with_gusts(jr, case) -> tuple[Record, dict[str, np.ndarray], dict[str, float]]:
@@ -106,7 +96,8 @@ def main(argv=None) -> int:
                     help="aircraft:turbulence:seed (a 3-2-1-1, no skews)")
     ap.add_argument("--out", type=Path, default=HERE / "results" / "jsbsim_turbulence.json")
     args = ap.parse_args(argv)
-    jr = _records_module()
+    import jsbsim_records as jr  # beside this script (benchmarks/ is its sys.path[0])
+
     started = clock.perf_counter()
     report = {"date": clock.strftime("%Y-%m-%d %H:%M UTC", clock.gmtime()),
               "machine": platform.platform(), "cases": {}}
