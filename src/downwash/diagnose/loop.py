@@ -43,7 +43,6 @@ from downwash.estimation.drift import (
     without_bias,
 )
 from downwash.estimation.dynamic_pressure import pressure_conditioned, wants_conditioning
-from downwash.estimation.starts import range_excess
 from downwash.models import (
     OUTPUTS,
     ShortPeriodModel,
@@ -607,8 +606,8 @@ def _more_mass(setup: _Setup, ext: State, honest: FitResult, fixed: dict[str, fl
     the one of the two with the larger Laplace mass is kept, with a note and
     ``final_doc["optimum"]`` saying which (``"broad"``: the refitted one, with
     both optima's log-likelihoods and Laplace masses). An optimum whose
-    estimates lie further outside their physical ranges
-    (:func:`~downwash.estimation.starts.range_excess`) is never kept.
+    estimates lie further outside their physical ranges is never kept
+    (:func:`~downwash.estimation.second_optimum` does not return it).
     """
     held = {p: m for p, (m, _) in prior.items() if p in honest.free}
     if not held:
@@ -620,8 +619,8 @@ def _more_mass(setup: _Setup, ext: State, honest: FitResult, fixed: dict[str, fl
                                                    and k in ext.model.parameter_names})
     except (np.linalg.LinAlgError, FloatingPointError, ValueError, SettingsError):
         return honest
-    if other is None or range_excess(other) > range_excess(honest):
-        return honest  # an optimum further out of the physical ranges: no answer, whatever mass
+    if other is None:
+        return honest
     mass = laplace_log_mass(honest, prior), laplace_log_mass(other, prior)
     if not mass[1] > mass[0] + SAME_OPTIMUM:
         return honest

@@ -27,7 +27,12 @@ from downwash.estimation.information import (
 )
 from downwash.estimation.noise_choice import choose_noise_model
 from downwash.estimation.result import FitResult
-from downwash.estimation.starts import best_fit, default_start, equation_error_start
+from downwash.estimation.starts import (
+    best_fit,
+    default_start,
+    equation_error_start,
+    range_excess,
+)
 from downwash.likelihood import NoiseSpec, SpectrumLikelihood
 from downwash.models import ParameterMap, ShortPeriodModel
 from downwash.spectra.spectrum import Spectrum
@@ -134,6 +139,9 @@ def second_optimum(reference: FitResult, spectra: Spectrum | Sequence[Spectrum],
     where their freedom makes a narrow peak elsewhere (an aircraft without
     pitch response on a JSBSim record in turbulence), this optimum is the other
     one (:func:`~downwash.estimation.starts.laplace_log_mass` compares them).
+    An optimum further outside the physical ranges than the reference
+    (:func:`~downwash.estimation.starts.range_excess`: a derivative of a
+    million whose flat direction is its Laplace mass) is no other answer.
 
     Parameters
     ----------
@@ -149,7 +157,8 @@ def second_optimum(reference: FitResult, spectra: Spectrum | Sequence[Spectrum],
     Returns
     -------
     FitResult or None
-        None where the held fit lies in the reference's basin.
+        None where the held fit lies in the reference's basin, or the released
+        fit further outside the physical ranges than the reference.
     """
     fixed = dict(fixed or {})
     noise_model = reference.noise_spec
@@ -162,8 +171,9 @@ def second_optimum(reference: FitResult, spectra: Spectrum | Sequence[Spectrum],
     if all(abs(first.values[n] - table[n][0]) <= 3.0 * table[n][1] for n in first.free):
         return None
     begin = {n: v for n, v in first.values.items() if n in first.free}
-    return fit(spectra, model, fixed=fixed, ties=ties, prior=prior, noise_model=noise_model,
-               start=begin)
+    other = fit(spectra, model, fixed=fixed, ties=ties, prior=prior, noise_model=noise_model,
+                start=begin)
+    return None if range_excess(other) > range_excess(reference) else other
 
 
 def _fit_from(spectra: list[Spectrum], model: ShortPeriodModel, start: Mapping[str, float], *,

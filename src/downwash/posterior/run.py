@@ -25,7 +25,7 @@ import numpy as np
 from downwash.errors import SettingsError
 from downwash.estimation import FitResult, fit, second_optimum
 from downwash.estimation.sandwich_test import ROBUST_LEVEL, SandwichTest
-from downwash.estimation.starts import SAME_OPTIMUM, range_excess
+from downwash.estimation.starts import SAME_OPTIMUM
 from downwash.likelihood import JointLikelihood, SpectrumLikelihood
 from downwash.likelihood.adjusted import CurvatureAdjustedLikelihood, curvature_matrix
 from downwash.models import ShortPeriodModel
@@ -264,7 +264,7 @@ def _mode_with_more_mass(spectra: list[Spectrum], model: ShortPeriodModel, prior
 
     Returns ``fit_result`` where there are no nuisances, the prior samples the
     noise, or the second fit fails, finds the same optimum or one further out
-    of the physical ranges (:func:`~downwash.estimation.starts.range_excess`).
+    of the physical ranges (:func:`~downwash.estimation.second_optimum`).
     """
     held = [n for n in (fit_prior or {}) if n in prior.free]
     if not held or prior.noise_treatment == "sampled":
@@ -275,8 +275,8 @@ def _mode_with_more_mass(spectra: list[Spectrum], model: ShortPeriodModel, prior
                                ties=prior.ties, prior=_free_gaussian(fit_prior, prior))
     except (np.linalg.LinAlgError, FloatingPointError, ValueError, SettingsError):
         return fit_result
-    if other is None or range_excess(other) > range_excess(fit_result):
-        return fit_result  # further out of the physical ranges: no start, whatever its mass
+    if other is None:
+        return fit_result
     other.noise_model_reason = fit_result.noise_model_reason
     masses = [_laplace_log_mass(r, prior) for r in (fit_result, other)]
     if not masses[1] > masses[0] + SAME_OPTIMUM:
