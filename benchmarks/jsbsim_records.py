@@ -689,6 +689,28 @@ def measure(record: Record) -> dict[str, dict]:
     return out
 
 
+def with_sensors(record: Record) -> Record:
+    """The record with its aircraft's length and sensor positions declared (:data:`LENGTH`).
+
+    JSBSim's ``aero/alpha-rad`` is the flow angle at the CG and the records' az
+    the total force over the mass: a vane and an accelerometer at the CG, given
+    with a 0.1 m tolerance, as an instrumented aircraft's data system documents
+    them. The skews and the input's hold stay undeclared.
+    """
+    import dataclasses
+
+    from downwash.aircraft import SensorPositions
+
+    model = next(k for k in LENGTH if k in record.aircraft.name)
+    sensors = SensorPositions(vane_x=0.0, vane_x_tolerance=0.1, accelerometer_x=0.0,
+                              accelerometer_x_tolerance=0.1)
+    return record.replace(aircraft=dataclasses.replace(record.aircraft, length=LENGTH[model],
+                                                       sensors=sensors))
+
+
+LENGTH = {"c172p": 8.28, "c310": 8.94}  # [m] overall length of the Cessna 172P and 310
+
+
 def measure_nuisances(record: Record, *, max_steps: int = 20000,
                       dynamic_pressure: bool = False) -> dict[str, dict]:
     """Issue 23's measure: ``sample`` and ``diagnose`` with their defaults, the data
@@ -772,6 +794,9 @@ def main(argv=None) -> int:
     parser.add_argument("--dynamic-pressure", action="store_true",
                         help="with --nuisances: condition the records for the dynamic "
                              "pressure first, as --dynamic-pressure auto does")
+    parser.add_argument("--declare-sensors", action="store_true",
+                        help="with --nuisances: measure with the aircraft's length and the "
+                             "vane and accelerometer at the CG declared (with_sensors)")
     args = parser.parse_args(argv)
     pool = SKEWED_CASES if args.nuisances else CASES
     cases = [c for c in pool if args.only is None or c.name in args.only]
@@ -780,7 +805,8 @@ def main(argv=None) -> int:
     if args.tests is not None:
         write_committed(args.outdir, args.tests)
     if args.nuisances and args.measure:
-        return _measure_nuisances(args.outdir, cases, args.dynamic_pressure)
+        return _measure_nuisances(args.outdir, cases, args.dynamic_pressure,
+                                  args.declare_sensors)
     if not args.measure:
         return 0
     results = {}
@@ -799,14 +825,18 @@ def main(argv=None) -> int:
     return 0
 
 
-def _measure_nuisances(outdir: Path, cases, dynamic_pressure: bool = False) -> int:
+def _measure_nuisances(outdir: Path, cases, dynamic_pressure: bool = False,
+                       declare_sensors: bool = False) -> int:
     """Run :func:`measure_nuisances` on every case; print coverage and RMS z of the Cm."""
     results = {}
     for case in cases:
         record = read_record(outdir / f"{case.name}.csv")
+        if declare_sensors:
+            record = with_sensors(record)
         results[case.name] = measure_nuisances(record, dynamic_pressure=dynamic_pressure)
         print(case.name, json.dumps(results[case.name]), flush=True)
-    (outdir / "measured_nuisances.json").write_text(json.dumps(results, indent=1) + "\n",
+    tag = "-dynamic-pressure" * dynamic_pressure + "-sensors" * declare_sensors
+    (outdir / f"measured_nuisances{tag}.json").write_text(json.dumps(results, indent=1) + "\n",
                                                     encoding="utf-8")
     cm = ("Cm_alpha", "Cm_q", "Cm_delta_e")
     for turb in (None, False, True):
