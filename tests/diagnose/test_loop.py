@@ -278,6 +278,19 @@ def test_json_has_the_issue_schema_and_validation():
     plt.close("all")
 
 
+def test_a_short_delay_is_not_read_as_its_twin_the_actuator_lag():
+    """A 15 ms delay (a held input's half sample and a little): the two twins score alike,
+    and the lag's refit fits a hair better (seed 3); the always-present delay is kept."""
+    res = _diagnosed("short-delay", "quasi-steady+time-delay", {"time_delay": 0.015})
+    data = res.to_json()
+    assert res.effects_found == ["time-delay"]
+    refits = {r["effect"]: r["delta_loglik"] for r in data["steps"][0]["refitted"]}
+    assert 0 < refits["actuator-lag"] - refits["time-delay"] < 0.5 * math.log(200)
+    why = next(r["reason"] for r in data["rejected"] if r["effect"] == "actuator-lag")
+    assert "time-delay" in why  # its twin: kept at step 1, and so not tried beside it later
+    _within(data["steps"][0]["parameters"]["time_delay"], 0.015)
+
+
 def test_cli_diagnose_json_and_report_folder(tmp_path, capsys):
     from downwash.cli import main
     from downwash.records import write_record

@@ -15,7 +15,9 @@ score test (:mod:`downwash.diagnose.score`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from typing import Any
 
 from downwash.errors import ModelError
 from downwash.estimation.drift import BIAS, State
@@ -23,7 +25,8 @@ from downwash.models import OUTPUTS, plausible_range
 from downwash.models.effects import EFFECTS, exclusion, physical_range
 
 __all__ = ["candidate_list", "equivalence_holds", "equivalence_reason", "equivalent_of",
-           "equivalent_duplicates", "exclusive_reason", "out_of_range"]
+           "equivalent_duplicates", "exclusive_reason", "out_of_range", "present_twin",
+           "present_twins_to_refit"]
 
 _TWIN_REASON = ("at zero {a} its sensitivity, -j w times the input, equals that of {b} "
                 "already in the model, so the score test cannot separate them (they differ "
@@ -155,3 +158,53 @@ def out_of_range(after: State, before: State, effect: str) -> str | None:
             return (f"moves {p} from {old[p][0]:.4g} to {v:.4g} +/- {s:.2g}, outside its "
                     f"physical range [{lo:g}, {hi:g}]")
     return None
+
+
+def _present_twins(effect: str) -> tuple[str, ...]:
+    """The first-order twins of ``effect`` that are physically present in every record."""
+    cls = EFFECTS.get(effect)
+    if cls is None or cls.always_present:
+        return ()
+    return tuple(t for t in cls.first_order_twins if t in EFFECTS and EFFECTS[t].always_present)
+
+
+def present_twins_to_refit(chosen: Sequence[dict], usable: Sequence[dict]) -> list[dict]:
+    """``chosen`` (score records to refit) with the always-present twin of each added.
+
+    Two first-order twins score alike (:data:`_TWIN_REASON`), so which of them
+    makes the refit list is a matter of rounding; :func:`present_twin` needs both.
+    """
+    out = list(chosen)
+    for s in chosen:
+        for twin in _present_twins(s["effect"]):
+            extra = next((u for u in usable if u["effect"] == twin), None)
+            if extra is not None and extra not in out:
+                out.append(extra)
+    return out
+
+
+def present_twin(win: Any, eligible: Sequence[Any], state: State) -> tuple[Any, str | None]:
+    """The refit to keep of two first-order twins, and why the other lost (or None).
+
+    A first-order twin that is present in every record at some level (the
+    input's ``time-delay``: the data system's timing, a held input's half
+    sample) is the default explanation of what the twins explain alike; the
+    other (an ``actuator-lag``, which the record's elevator may not even
+    have, measured at the surface) is kept only where it fits better by
+    what a parameter must earn (half of BIC's ``log n``). Left to the second
+    order the two trade along a ridge the data do not resolve, and a lag
+    bends the input's gain at the top of the band, which the elevator's
+    derivatives then follow (a JSBSim 172P's held input read as a 27 ms lag
+    took its Cm_delta_e 11 % off). ``win`` and ``eligible`` are the loop's
+    trials (``effect`` and ``state`` attributes), ``state`` the loop's current one
+    (its ``n_obs``).
+    """
+    for t in eligible:
+        if t.effect in _present_twins(win.effect):
+            margin = 0.5 * math.log(max(state.n_obs, 2))
+            gain = win.state.fit.loglik - t.state.fit.loglik
+            if gain <= margin:
+                return t, (f"its first-order twin {t.effect}, present in every record at some "
+                           f"level, explains the data as well (log-likelihood {gain:+.3g}, "
+                           f"less than the {margin:.3g} a parameter must earn)")
+    return win, None

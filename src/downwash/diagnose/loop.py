@@ -22,6 +22,8 @@ from downwash.diagnose.candidates import (
     equivalent_duplicates,
     exclusive_reason,
     out_of_range,
+    present_twin,
+    present_twins_to_refit,
 )
 from downwash.diagnose.document import Trial, conditioning_document, stage_document, step_record
 from downwash.diagnose.longitudinal import SCORED_HERE, score_speed_attitude
@@ -409,7 +411,7 @@ def _refit_best(state: State, usable: Sequence[dict], setup: _Setup, step: int,
                 verdicts: dict) -> list[Trial]:
     """Refit the ``n_refit`` most promising candidates and compare each with ``state``."""
     trials = []
-    for s in usable[:setup.n_refit]:
+    for s in present_twins_to_refit(usable[:setup.n_refit], usable):
         c = s["effect"]
         setup.note(f"step {step}: refitting with {c}")
         try:
@@ -473,12 +475,12 @@ def _decide(trials: Sequence[Trial], state: State, n_scored: int, alpha: float, 
             eligible.append(t)
     if not eligible:
         return None
-    win = min(eligible, key=lambda t: t.dbic)
-    for t in eligible:
-        if t is not win:
-            verdicts[t.effect] = {"effect": t.effect, "step": step,
-                                  "reason": (f"lost to {win.effect} at step {step}: delta "
-                                             f"BIC {t.dbic:+.3g} vs {win.dbic:+.3g}")}
+    best = min(eligible, key=lambda t: t.dbic)
+    win, why = present_twin(best, eligible, state)
+    for t in (t for t in eligible if t is not win):
+        verdicts[t.effect] = {"effect": t.effect, "step": step, "reason": (
+            why if t is best else
+            f"lost to {win.effect} at step {step}: delta BIC {t.dbic:+.3g} vs {win.dbic:+.3g}")}
     return win
 
 
