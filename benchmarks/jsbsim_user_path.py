@@ -3,7 +3,7 @@
 For each record of ``DIR`` (written by ``jsbsim_records.py DIR --nuisances``):
 ``downwash diagnose RECORD --model quasi-steady --out DIR/user-path/NAME``,
 then the command its report gives under "Next step" (``downwash sample
-RECORD --model FINAL --prior DIR/.../final-prior.toml``, the CLI's defaults:
+RECORD --model FINAL [--outputs ...] --prior DIR/.../final-prior.toml``, the CLI's defaults:
 noise model and robust adjustment ``auto``, the data system's nuisances
 marginalised), each a fresh process. Reports, per record, the final model,
 sample's noise model, adjustment and convergence, and for the Cm the
@@ -31,7 +31,7 @@ import numpy as np
 
 HERE = Path(__file__).parent
 CM = ("Cm_alpha", "Cm_q", "Cm_delta_e")
-NEXT = re.compile(r"downwash sample .* --model (\S+) --prior (\S+)")
+NEXT = re.compile(r"downwash sample .* --model (\S+)(?: --outputs (\S+))? --prior (\S+)")
 
 
 def _cli(*words: str) -> subprocess.CompletedProcess:
@@ -53,15 +53,16 @@ def user_path(csv: Path, out: Path) -> dict:
     step = NEXT.search(report.read_text(encoding="utf-8")) if report.exists() else None
     if step is None:
         return {"error": f"diagnose exit {done.returncode}: {done.stderr.strip()[-300:]}"}
-    model, prior = step.group(1), step.group(2)
+    model, outputs, prior = step.group(1), step.group(2), step.group(3)
     middle = time.perf_counter()
-    done = _cli("sample", str(csv), "--model", model, "--prior", prior,
+    done = _cli("sample", str(csv), "--model", model,
+                *(["--outputs", outputs] if outputs else []), "--prior", prior,
                 "--out", str(out / "final.nc"), "--overwrite", "--quiet", "--json")
     if done.returncode not in (0, 3) or not (out / "final.nc").exists():
         return {"model": model, "error": f"sample exit {done.returncode}: "
                 f"{done.stderr.strip()[-300:]}"}
     tree = xr.open_datatree(out / "final.nc")
-    row = {"model": model, "diagnose_s": middle - started,
+    row = {"model": model, "outputs": outputs, "diagnose_s": middle - started,
            "sample_s": time.perf_counter() - middle, "converged": done.returncode == 0,
            "noise_model": str(tree.attrs.get("noise_model")),
            "adjustment": str(tree.attrs.get("likelihood_adjustment"))}

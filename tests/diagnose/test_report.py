@@ -1,6 +1,6 @@
 """The report's next step: the final answer's model as ``sample`` takes it."""
 
-from downwash.diagnose.report import final_model_name
+from downwash.diagnose.report import final_model_name, final_outputs_option
 
 
 def _result(model, effects, kept):
@@ -37,3 +37,14 @@ def test_the_console_names_the_marginalised_effects_without_an_empty_item(capsys
     lines = capsys.readouterr().out.splitlines()
     assert lines == ["  marginalised: the drifts",
                      "  marginalised: time_delay = 0.004 +/- 0.002, the drifts"]
+
+
+def test_the_next_step_samples_the_outputs_the_final_answer_was_fitted_to():
+    """diagnose fits alpha, q and az; with speed-attitude sample would add the airspeed and
+    theta channels (on a JSBSim 172P record, noise-free theta halved sample's Cm_delta_e sd
+    against diagnose's answer), so the next step names the outputs."""
+    d = {"final": {"model": "quasi-steady+speed-attitude", "effects": ["speed-attitude"]},
+         "conditioning": {"outputs": ["alpha", "q", "az"]}}
+    assert final_outputs_option(d) == " --outputs alpha,q,az"
+    d["final"] = {"model": "quasi-steady+time-delay", "effects": ["time-delay"]}
+    assert final_outputs_option(d) == ""

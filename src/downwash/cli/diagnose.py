@@ -40,7 +40,12 @@ from downwash.diagnose import (
     write_report_folder,
 )
 from downwash.diagnose.consistency import AGREEMENT_SE
-from downwash.diagnose.report import FINAL_PRIOR, final_model_name, posterior_lines
+from downwash.diagnose.report import (
+    FINAL_PRIOR,
+    final_model_name,
+    final_outputs_option,
+    posterior_lines,
+)
 from downwash.errors import OutputExistsError, SettingsError
 from downwash.models import OUTPUTS, parameter_unit
 from downwash.models.forms import DIMENSIONAL_OF
@@ -327,8 +332,8 @@ def cmd_diagnose(args) -> int:
                 print(f"  {line}")
         if args.out is not None:
             print(f"next: downwash sample {' '.join(args.records)} --model "
-                  f"{final_model_name(result.data)} --prior "
-                  f"{Path(args.out) / FINAL_PRIOR} --out final.nc")
+                  f"{final_model_name(result.data)}{final_outputs_option(result.data)} "
+                  f"--prior {Path(args.out) / FINAL_PRIOR} --out final.nc")
     return 0
 
 

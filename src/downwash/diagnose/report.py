@@ -15,8 +15,8 @@ from downwash.plots import save_figure
 from downwash.priors.defaults import default_prior_text
 from downwash.priors.nuisances import NUISANCE_EFFECTS
 
-__all__ = ["FINAL_MODEL", "FINAL_PRIOR", "final_model_name", "posterior_lines",
-           "report_markdown", "write_report_folder"]
+__all__ = ["FINAL_MODEL", "FINAL_PRIOR", "final_model_name", "final_outputs_option",
+           "posterior_lines", "report_markdown", "write_report_folder"]
 
 OUTPUT_UNITS = {"alpha": "rad", "q": "rad/s", "az": "m/s^2"}
 """Units of the outputs (the RMS column of the error tables)."""
@@ -164,6 +164,20 @@ def _segment_lines(f: Mapping) -> list[str]:
     return lines
 
 
+def final_outputs_option(d: Mapping) -> str:
+    """`` --outputs LIST`` where ``sample`` would fit other outputs than the final answer's.
+
+    diagnose fits alpha, q and az (its ``conditioning.outputs``); with
+    ``speed-attitude`` in the model, ``sample`` would also fit the airspeed and
+    theta channels the records hold: another likelihood than the one the final
+    answer approximates. Empty where they are the same.
+    """
+    outputs = d.get("conditioning", {}).get("outputs")
+    if not outputs or "speed-attitude" not in d["final"].get("effects", ()):
+        return ""
+    return f" --outputs {','.join(outputs)}"
+
+
 def final_model_name(d: Mapping) -> str:
     """The final answer's model as ``fit`` and ``sample`` take it.
 
@@ -206,9 +220,10 @@ def _next_lines(d: Mapping, folder: str | None) -> list[str]:
             f"`{FINAL_PRIOR}` holds a weakly informative prior for the final model "
             "(derivatives Normal(0, 100), each effect's default prior"
             + ("; the bias drifts are re-estimated and removed, not sampled" if
-               BIAS in d["final"]["effects"] else "") + "). Sample its posterior with:", "",
-            f"    downwash sample {records} --model {final_model_name(d)} --prior {prior} "
-            "--out final.nc"]
+               BIAS in d["final"]["effects"] else "") + "). Sample its posterior, on the "
+            "outputs the final answer was fitted to, with:", "",
+            f"    downwash sample {records} --model {final_model_name(d)}"
+            f"{final_outputs_option(d)} --prior {prior} --out final.nc"]
 
 
 def _tail_lines(d: Mapping, figures: Sequence[str]) -> list[str]:
