@@ -32,7 +32,7 @@ alpha and az: an unintended inter-channel skew of one simulation step.) The
 elevator set at a sample acts on the state from that instant for one sample
 period: a zero-order hold, half a sample (10 ms) behind the sampled value.
 White Gaussian sensor noise of realistic levels (:data:`NOISE`) is added to
-alpha, q, az and the elevator.
+alpha, q, az, the elevator, the airspeed and theta.
 
 The two-state truth a quasi-steady model can see
 -------------------------------------------------
@@ -125,9 +125,15 @@ G0 = 9.80665  # [m/s^2]
 SAMPLE_RATE = 50.0  # [Hz]
 SUBSTEPS = 8  # simulation steps per sample (400 Hz)
 NOISE = {"alpha": np.deg2rad(0.1), "q": np.deg2rad(0.2), "az": 0.05,
-         "elevator": np.deg2rad(0.02)}
-"""Sensor noise standard deviations [rad, rad/s, m/s^2, rad] (the package's
-``realistic+elevator`` levels: vane, rate gyro, accelerometer, position transducer)."""
+         "elevator": np.deg2rad(0.02), "airspeed": 0.1, "theta": np.deg2rad(0.1)}
+"""Sensor noise standard deviations [rad, rad/s, m/s^2, rad, m/s, rad] (the package's
+``realistic+elevator`` levels: vane, rate gyro, accelerometer, position transducer, and
+its ``REALISTIC_SPEED_NOISE`` for airspeed and attitude). Until 2026-12-24 (stop 34) the
+airspeed and theta channels were recorded without noise: a perfect attitude the
+four-state fits weighted as if its structural residual were sensor noise (on the calm
+172P 3-2-1-1 a five-output fit's Cm_delta_e se was 0.0095 with them noise-free, is
+0.0157 with this noise, 0.0177 on alpha, q and az alone). They are drawn after the
+others, so the other channels' noise is what it was."""
 
 TURBULENCE = {"none": 0, "light": 3, "moderate": 4, "severe": 6}
 """Milspec probability-of-exceedance index of each severity (MIL-F-8785C Fig. 7)."""
