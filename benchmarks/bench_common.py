@@ -221,3 +221,12 @@ def ref_loop(best_of: int = 3) -> float:
             s += i * 0.5
         best = min(best, time.perf_counter() - t0)
     return best
+
+
+def write_report(report: dict, out: Path, started: float) -> None:
+    """Record the wall time since ``started`` in ``report``, write it as JSON to ``out``, say so."""
+    import json
+
+    report["wall_s"] = time.perf_counter() - started
+    out.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+    print(f"{report['wall_s']:.0f} s; wrote {out}")

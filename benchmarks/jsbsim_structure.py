@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import platform
 import time as clock
 from pathlib import Path
@@ -126,6 +125,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=HERE / "results" / "jsbsim_structure.json")
     args = ap.parse_args(argv)
     import jsbsim_records as jr  # beside this script (benchmarks/ is its sys.path[0])
+    from bench_common import write_report
 
     args.work.mkdir(parents=True, exist_ok=True)
     started = clock.perf_counter()
@@ -152,9 +152,7 @@ def main(argv=None) -> int:
                           + "; ".join(f"{p} miss {v['mean_miss_percent']:+.1f}% spread "
                                       f"{v['spread_percent']:.1f}% se {v['mean_se_percent']:.1f}%"
                                       for p, v in share.items()), flush=True)
-    report["wall_s"] = clock.perf_counter() - started
-    args.out.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
-    print(f"{report['wall_s']:.0f} s; wrote {args.out}")
+    write_report(report, args.out, started)
     return 0
 
 

@@ -19,7 +19,6 @@ Run: ``python benchmarks/jsbsim_turbulence.py [--cases c172p:light:14 ...] [--ou
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time as clock
 from pathlib import Path
@@ -97,6 +96,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=HERE / "results" / "jsbsim_turbulence.json")
     args = ap.parse_args(argv)
     import jsbsim_records as jr  # beside this script (benchmarks/ is its sys.path[0])
+    from bench_common import write_report
 
     started = clock.perf_counter()
     report = {"date": clock.strftime("%Y-%m-%d %H:%M UTC", clock.gmtime()),
@@ -121,9 +121,7 @@ def main(argv=None) -> int:
                         else f" vane {row['vane_offset_m']:+.1f} m")
                 print(f"  {tag:12s} {row['model']:31s} {row['noise_model']:17s} "
                       f"logL {row['loglik']:7.1f}  {misses}{vane}")
-    report["wall_s"] = clock.perf_counter() - started
-    args.out.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
-    print(f"{report['wall_s']:.0f} s; wrote {args.out}")
+    write_report(report, args.out, started)
     return 0
 
 
