@@ -761,12 +761,14 @@ def measure_nuisances(record: Record, *, max_steps: int = 20000,
     stats = {}
     for name in prior.free:
         x = np.asarray(post[name]).ravel()
-        stats[name] = {"mean": float(x.mean()), "sd": float(x.std(ddof=1)),
-                       "q05": float(np.quantile(x, 0.05)), "q95": float(np.quantile(x, 0.95))}
+        q05, q25, q75, q95 = np.quantile(x, (0.05, 0.25, 0.75, 0.95))
+        stats[name] = {"mean": float(x.mean()), "sd": float(x.std(ddof=1)), "q05": float(q05),
+                       "q25": float(q25), "q75": float(q75), "q95": float(q95)}
     out["sample"] = {
         "misses": {p: (stats[p]["mean"], stats[p]["sd"],
                        (stats[p]["mean"] - truth[p]) / stats[p]["sd"]) for p in PARAMS},
         "inside90": {p: bool(stats[p]["q05"] <= truth[p] <= stats[p]["q95"]) for p in PARAMS},
+        "inside50": {p: bool(stats[p]["q25"] <= truth[p] <= stats[p]["q75"]) for p in PARAMS},
         "nuisances": {n: stats[n] for n in prior.free if n not in PARAMS},
         "converged": bool(run.run.converged), "model": extended.name,
         "adjustment": str(run.tree.attrs.get("likelihood_adjustment", "none")),
@@ -850,10 +852,11 @@ def _measure_nuisances(outdir: Path, cases, dynamic_pressure: bool = False,
             chosen = {k: v for k, v in results.items()
                       if turb is None or (("-none-" not in k) == turb)}
             inside = sum(v["sample"]["inside90"][p] for v in chosen.values() for p in names)
+            half = sum(v["sample"]["inside50"][p] for v in chosen.values() for p in names)
             for method in ("sample", "diagnose"):
                 z = np.array([v[method]["misses"][p][2] for v in chosen.values()
                               for p in names])
-                extra = (f", 90 % intervals hold the truth {inside}/{z.size}"
+                extra = (f", 90 % intervals hold the truth {inside}/{z.size}, 50 % {half}/{z.size}"
                          if method == "sample" else
                          f", within 1.645 se {int(np.sum(np.abs(z) < 1.645))}/{z.size}")
                 print(f"{method:9s} turbulence={turb!s:5s} {names[0][:2]}: RMS z "
