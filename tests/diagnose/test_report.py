@@ -48,3 +48,5 @@ def test_the_next_step_samples_the_outputs_the_final_answer_was_fitted_to():
     assert final_outputs_option(d) == " --outputs alpha,q,az"
     d["final"] = {"model": "quasi-steady+time-delay", "effects": ["time-delay"]}
     assert final_outputs_option(d) == ""
+    d["conditioning"]["outputs"] = ["alpha", "q"]  # diagnose --outputs alpha,q
+    assert final_outputs_option(d) == " --outputs alpha,q"

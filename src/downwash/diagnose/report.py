@@ -9,7 +9,7 @@ from downwash._files import json_text, prepare_report_folder, write_text_atomic
 from downwash.diagnose.figures import plot_bode, plot_residual_spectra, plot_time_histories
 from downwash.diagnose.loop import DiagnoseResult
 from downwash.estimation.drift import BIAS
-from downwash.models import build_model, parameter_unit
+from downwash.models import OUTPUTS, build_model, parameter_unit
 from downwash.models.forms import DIMENSIONAL_OF
 from downwash.plots import save_figure
 from downwash.priors.defaults import default_prior_text
@@ -165,15 +165,18 @@ def _segment_lines(f: Mapping) -> list[str]:
 
 
 def final_outputs_option(d: Mapping) -> str:
-    """`` --outputs LIST`` where ``sample`` would fit other outputs than the final answer's.
+    """`` --outputs LIST`` where ``sample`` might fit other outputs than the final answer's.
 
-    diagnose fits alpha, q and az (its ``conditioning.outputs``); with
-    ``speed-attitude`` in the model, ``sample`` would also fit the airspeed and
-    theta channels the records hold: another likelihood than the one the final
-    answer approximates. Empty where they are the same.
+    diagnose fits alpha, q and az, or the subset it was given or the records
+    measure (its ``conditioning.outputs``); ``sample`` fits every output the
+    records measure, and with ``speed-attitude`` in the model the airspeed and
+    theta channels too: another likelihood than the one the final answer
+    approximates. Empty where diagnose fitted alpha, q and az without
+    ``speed-attitude``, which is what ``sample`` then takes.
     """
-    outputs = d.get("conditioning", {}).get("outputs")
-    if not outputs or "speed-attitude" not in d["final"].get("effects", ()):
+    outputs = list(d.get("conditioning", {}).get("outputs") or ())
+    if not outputs or (outputs == list(OUTPUTS)
+                       and "speed-attitude" not in d["final"].get("effects", ())):
         return ""
     return f" --outputs {','.join(outputs)}"
 
