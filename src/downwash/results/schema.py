@@ -77,8 +77,8 @@ from downwash.spectra.spectrum import Spectrum
 __all__ = [
     "CAMPAIGN_FORMAT", "FORMAT", "adjustment_attrs", "assemble_campaign", "attr_json",
     "campaign_summary", "end_weights", "is_campaign", "ml_covariance", "ml_estimates",
-    "model_name", "noise_model", "population_variable", "posterior_columns",
-    "posterior_matrix", "rebuild", "record_facts", "sampled_names", "stored_labels",
+    "model_name", "noise_model", "population_variable", "posterior_columns", "posterior_matrix",
+    "rebuild", "record_facts", "sampled_names", "stored_aircraft", "stored_labels",
     "stored_maneuvers", "stored_spectra", "stored_spectrum", "stored_units", "truth",
 ]
 
@@ -678,6 +678,12 @@ def end_weights(tree, i: int) -> np.ndarray | None:
     return np.asarray(tree[CONSTANT][f"end_weights_{i}"].values, dtype=float)
 
 
+def stored_aircraft(tree, *, required: bool = False):
+    """(Aircraft, FlightCondition) of a stored result, or None (a KeyError where ``required``)."""
+    text = tree.attrs[AIRCRAFT] if required else tree.attrs.get(AIRCRAFT)
+    return None if not text else parse_aircraft(json.loads(text), "<stored aircraft>")
+
+
 def rebuild(tree) -> tuple[ShortPeriodModel, PriorSet]:
     """The model and prior of a stored result (from its attributes).
 
@@ -686,8 +692,7 @@ def rebuild(tree) -> tuple[ShortPeriodModel, PriorSet]:
     model : ShortPeriodModel
     prior : PriorSet
     """
-    doc = json.loads(tree.attrs[AIRCRAFT])
-    aircraft, flight = parse_aircraft(doc, "<stored aircraft>")
+    aircraft, flight = stored_aircraft(tree, required=True)
     outputs = attr_json(tree, OUTPUTS, list(MODEL_OUTPUTS))
     model = build_model(str(tree.attrs[MODEL]), aircraft, flight, outputs=outputs)
     prior = parse_prior(str(tree.attrs[PRIOR_TEXT]), str(tree.attrs[PRIOR_FILE]),

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from downwash.aircraft import Aircraft, parse_aircraft
+from downwash.aircraft import Aircraft
 from downwash.errors import RecordError
 from downwash.models import parameter_unit
 from downwash.priors.nuisances import outside_aircraft
@@ -125,7 +125,9 @@ def summarize(tree) -> dict:
         out["dynamic_pressure"] = pressure
     nuisances = schema.attr_json(tree, schema.DATA_SYSTEM_NUISANCES)
     if nuisances:
-        out["nuisances"] = _nuisances(nuisances, out["parameters"], _stored_aircraft(tree))
+        stored = schema.stored_aircraft(tree)
+        out["nuisances"] = _nuisances(nuisances, out["parameters"],
+                                      stored[0] if stored is not None else None)
     cov = schema.ml_covariance(tree)
     if cov is not None:
         cov_names, c = cov
@@ -138,12 +140,6 @@ def summarize(tree) -> dict:
 NEAR_BOUND_SD = 1.0
 """A nuisance whose posterior mean lies within this many posterior sd of a finite physical
 bound is pressed against it: the data want it outside (an error of the report)."""
-
-
-def _stored_aircraft(tree) -> Aircraft | None:
-    """The result's aircraft (its ``aircraft`` attribute), or None where it has none."""
-    text = tree.attrs.get(schema.AIRCRAFT)
-    return None if not text else parse_aircraft(json.loads(text), "<stored aircraft>")[0]
 
 
 def _nuisances(stored: dict, params: Mapping[str, dict], aircraft: Aircraft | None = None
