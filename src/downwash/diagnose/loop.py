@@ -477,10 +477,11 @@ def _decide(trials: Sequence[Trial], state: State, n_scored: int, alpha: float, 
         return None
     best = min(eligible, key=lambda t: t.dbic)
     win, why = present_twin(best, eligible, state)
-    for t in (t for t in eligible if t is not win):
-        verdicts[t.effect] = {"effect": t.effect, "step": step, "reason": (
-            why if t is best else
-            f"lost to {win.effect} at step {step}: delta BIC {t.dbic:+.3g} vs {win.dbic:+.3g}")}
+    for t in eligible:
+        if t is not win:
+            verdicts[t.effect] = {"effect": t.effect, "step": step, "reason": (
+                why if t is best else f"lost to {win.effect} at step {step}: delta BIC "
+                f"{t.dbic:+.3g} vs {win.dbic:+.3g}")}
     return win
 
 

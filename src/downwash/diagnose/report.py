@@ -9,7 +9,7 @@ from downwash._files import json_text, prepare_report_folder, write_text_atomic
 from downwash.diagnose.figures import plot_bode, plot_residual_spectra, plot_time_histories
 from downwash.diagnose.loop import DiagnoseResult
 from downwash.estimation.drift import BIAS
-from downwash.models import OUTPUTS, build_model, parameter_unit
+from downwash.models import OUTPUTS, SpeedAttitude, build_model, parameter_unit
 from downwash.models.forms import DIMENSIONAL_OF
 from downwash.plots import save_figure
 from downwash.priors.defaults import default_prior_text
@@ -176,7 +176,7 @@ def final_outputs_option(d: Mapping) -> str:
     """
     outputs = list(d.get("conditioning", {}).get("outputs") or ())
     if not outputs or (outputs == list(OUTPUTS)
-                       and "speed-attitude" not in d["final"].get("effects", ())):
+                       and SpeedAttitude.name not in d["final"].get("effects", ())):
         return ""
     return f" --outputs {','.join(outputs)}"
 

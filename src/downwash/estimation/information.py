@@ -277,36 +277,44 @@ def score_operators(x: np.ndarray, inv: np.ndarray) -> np.ndarray:
     return 2.0 * (x @ _inverse_above(eye - hat, 1e-3))
 
 
+def _eigenvalues_above(m: np.ndarray, shift: np.ndarray | float) -> bool:
+    """Whether every eigenvalue of each symmetric matrix ``(..., n, n)`` exceeds ``shift``.
+
+    ``m - shift I`` has a Cholesky factor exactly then: a fifth of an
+    eigendecomposition's cost. ``shift`` is a number or one per matrix ``(..., 1, 1)``.
+    """
+    try:
+        np.linalg.cholesky(m - shift * np.eye(m.shape[-1]))
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
 def _inverse_above(m: np.ndarray, floor: float) -> np.ndarray:
     """Inverses of symmetric matrices ``(..., n, n)``, their eigenvalues held at ``floor`` or more.
 
-    Where every eigenvalue of the batch lies above ``floor`` (``m - floor I``
-    has a Cholesky factor), there is nothing to hold and the plain inverse is
-    the answer, at a fifth of the eigendecompositions' cost.
+    Where every eigenvalue of the batch lies above ``floor`` there is nothing to
+    hold and the plain inverse is the answer.
     """
-    try:
-        np.linalg.cholesky(m - floor * np.eye(m.shape[-1]))
-    except np.linalg.LinAlgError:
-        lev, vec = np.linalg.eigh(m)
-        lev = np.clip(lev, floor, None)
-        return (vec / lev[..., None, :]) @ np.swapaxes(vec, -1, -2)
-    return np.linalg.inv(m)
+    if _eigenvalues_above(m, floor):
+        return np.linalg.inv(m)
+    lev, vec = np.linalg.eigh(m)
+    lev = np.clip(lev, floor, None)
+    return (vec / lev[..., None, :]) @ np.swapaxes(vec, -1, -2)
 
 
 def inverse_information(info: np.ndarray) -> np.ndarray:
     """Pseudo-inverses of symmetric information matrices ``(..., k, k)`` (``pinv(hermitian=True)``).
 
-    Where the whole batch is well conditioned (``info - 1e-12 tr(info) I`` has
-    a Cholesky factor, so no eigenvalue falls under ``pinv``'s cut-off) the
-    plain inverse, which is the same and six times cheaper; else ``pinv``.
+    Where the whole batch is well conditioned (every eigenvalue above
+    ``1e-12 tr(info)``, so none falls under ``pinv``'s cut-off) the plain
+    inverse, which is the same and six times cheaper; else ``pinv``.
     """
     info = np.asarray(info, dtype=float)
     trace = np.trace(info, axis1=-2, axis2=-1)[..., None, None]
-    try:
-        np.linalg.cholesky(info - 1e-12 * trace * np.eye(info.shape[-1]))
-    except np.linalg.LinAlgError:
-        return np.linalg.pinv(info, hermitian=True)
-    return np.linalg.inv(info)
+    if _eigenvalues_above(info, 1e-12 * trace):
+        return np.linalg.inv(info)
+    return np.linalg.pinv(info, hermitian=True)
 
 
 def cluster_meats(operators: Sequence[np.ndarray], white_residuals: Sequence[np.ndarray]
