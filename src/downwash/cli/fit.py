@@ -33,6 +33,7 @@ from downwash.cli.common import (
 )
 from downwash.errors import SettingsError
 from downwash.estimation import fit
+from downwash.estimation.band_reach import band_reach_notes
 from downwash.models import document_units, parameter_unit
 from downwash.models.forms import derivative_forms
 from downwash.records import DownwashWarning
@@ -69,7 +70,9 @@ def cmd_fit(args) -> int:
                               condition_sources(records, args.aircraft)))
     check_lift_slope(data["estimates"], force=args.force)
     data["implausible"] = implausible_estimates(data["estimates"])
-    for message in data["implausible"]:
+    data["band_notes"] = band_reach_notes(records, model, result.theta, data["band_rad_s"],
+                                          outputs)
+    for message in [*data["implausible"], *data["band_notes"]]:
         warnings.warn(message, DownwashWarning, stacklevel=2)
     if args.json:
         print_json(data)

@@ -42,6 +42,7 @@ from downwash.cli.common import (
     truth_of,
 )
 from downwash.errors import OutputExistsError, PriorFileError, SettingsError
+from downwash.estimation.band_reach import band_reach_notes
 from downwash.estimation.sandwich_test import ROBUST_LEVEL, adjustment_sentence
 from downwash.models import parameter_unit
 from downwash.plots import save_figure
@@ -141,6 +142,11 @@ def cmd_sample(args) -> int:
     summary = summarize(result.tree)
     summary["message"] = summary["message"].replace("(raise the step limit)", "(--steps)")
     _warn_coloured(summary)
+    summary["band_notes"] = band_reach_notes(
+        records, model, result.fit.theta,
+        (max(s.band[0] for s in spectra), min(s.band[1] for s in spectra)), outputs)
+    for message in summary["band_notes"]:
+        warnings.warn(message, DownwashWarning, stacklevel=2)
     if args.json:
         print_json(summary)
     else:

@@ -16,10 +16,12 @@ import numpy as np
 from downwash.diagnose.candidates import equivalence_holds, equivalence_reason, equivalent_of
 from downwash.diagnose.measures import error_summary
 from downwash.diagnose.residuals import compact
+from downwash.estimation.band_reach import band_reach_notes
 from downwash.estimation.drift import BIAS, State, drift_name, estimate_table
 from downwash.models import BASE_DIMENSIONAL, BASE_NONDIMENSIONAL
 from downwash.models.effects import EFFECTS
 from downwash.models.forms import derivative_forms
+from downwash.records.record import Record
 from downwash.spectra.band import BandChoice
 
 __all__ = ["DERIVATIVES", "Trial", "conditioning_document", "stage_document", "step_record"]
@@ -110,10 +112,20 @@ def step_record(state: State, win: Trial, analysis: dict, new_analysis: dict,
     return record
 
 
-def conditioning_document(choice: BandChoice, state: State, outputs: Sequence[str]) -> dict:
-    """The JSON of the conditioning: band, spectra notes and trims, drift removed."""
+def conditioning_document(choice: BandChoice, state: State, outputs: Sequence[str],
+                          records: Sequence[Record] = ()) -> dict:
+    """The JSON of the conditioning: band, spectra notes and trims, drift removed.
+
+    With the ``records``, the band's notes end with
+    :func:`~downwash.estimation.band_reach.band_reach_notes` for the final fit (a
+    short-period root above the band's top).
+    """
+    band = choice.to_json()
+    if records:
+        band["notes"] += band_reach_notes(records, state.model, state.fit.theta,
+                                          choice.band_rad_s, outputs)
     return {
-        "band": choice.to_json(),
+        "band": band,
         "spectra": [{"maneuver": s.name, "notes": list(s.notes),
                      "trim": {k: float(v) for k, v in s.trim.items()}} for s in state.spectra],
         "record_notes": "ignored (never read by diagnose)",
