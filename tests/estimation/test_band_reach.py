@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from downwash.estimation import fit
-from downwash.estimation.band_reach import REACH_MARGIN, band_reach_notes, fastest_root_rad_s
+from downwash.estimation.band_reach import band_reach_notes, fastest_root_rad_s
 from downwash.models import build_model
 from downwash.records import read_record
 from downwash.spectra import record_spectrum
@@ -51,7 +51,7 @@ def test_a_root_above_the_band_is_said_and_the_wider_band_recovers_jsbsims_deriv
     notes = band_reach_notes([record], model, narrow.theta, narrow.band_rad_s)
     assert len(notes) == 1 and "fastest root" in notes[0]
     lo, hi = (float(x) for x in re.search(r"--band (\S+) (\S+) ", notes[0]).groups())
-    assert hi >= REACH_MARGIN * narrow.band_rad_s[1]
+    assert hi > narrow.band_rad_s[1] and "standard errors are" in notes[0]
     _, wide = _fit(record, (lo, hi))
     est = {p: wide.estimates[i] for i, p in enumerate(wide.free)}
     se = {p: wide.standard_errors[i] for i, p in enumerate(wide.free)}
@@ -64,6 +64,17 @@ def test_a_root_above_the_band_is_said_and_the_wider_band_recovers_jsbsims_deriv
         assert abs(est[p] - record.truth[p]) < 2.5 * se[p], p
     model_wide = build_model("quasi-steady+time-delay", record.aircraft, record.flight)
     assert band_reach_notes([record], model_wide, wide.theta, wide.band_rad_s) == []
+
+
+def test_a_root_beyond_what_the_record_reaches_is_said_to_stay_unresolved():
+    record = read_record(JSBSIM / "c310-3211-none-s1.csv")
+    model = build_model("quasi-steady", record.aircraft, record.flight)
+    theta = np.array([record.truth[p] for p in model.parameter_names])
+    theta[3:6] *= 3.0  # every Cm three times JSBSim's: the fast root near 60 rad/s
+    band = (0.628, 27.0)  # already as far as the elevator's power and the coherence reach
+    assert fastest_root_rad_s(model, theta) > 2 * band[1]
+    notes = band_reach_notes([record], model, theta, band)
+    assert len(notes) == 1 and "cannot tell them apart" in notes[0] and "--band" not in notes[0]
 
 
 def test_no_note_where_the_short_period_lies_inside_the_band():

@@ -14,14 +14,14 @@ estimates from 27-38 % off JSBSim's truth to within 7 %).
 
 :func:`band_reach_notes` says so after a fit: the fastest root of the fitted
 quasi-steady short period (the eigenvalues of
-:math:`[[Z_\alpha, 1 + Z_q], [M_\alpha, M_q]]`), the band's top, and how far
-the records' elevator power and coherence reach
+:math:`[[Z_\alpha, 1 + Z_q], [M_\alpha, M_q]]`), the band's top, how far the
+records' elevator power and coherence reach
 (:func:`~downwash.spectra.band.choose_band` without the 12 rad/s cap, up to
-half the Nyquist frequency): ``--band`` with that reach where it passes the
-band's top by a quarter, else that this maneuver cannot tell them apart. (The
-root is the fit's, on the ridge: on the committed calm 310 record 31 rad/s in
-the 12 rad/s band, 18 in the wider one; the band's top, not the root, sets
-whether a wider band can help.)
+half the Nyquist frequency), and whether a fit to there sharpens the Cm: the
+``--band`` to give where it does, else that this maneuver cannot tell them
+apart. (The root is the fit's, on the ridge, so it is not what decides: on the
+committed calm 310 record it fits at 31 rad/s in the 12 rad/s band and at 23
+in the band to 27 rad/s, where the Cm's errors are a third of the band's.)
 """
 
 from __future__ import annotations
@@ -35,10 +35,13 @@ from downwash.models import ShortPeriodModel
 from downwash.records.record import Record
 from downwash.spectra.band import choose_band
 
-__all__ = ["REACH_MARGIN", "band_reach_notes", "fastest_root_rad_s"]
+__all__ = ["REACH_MARGIN", "SHARPER", "band_reach_notes", "fastest_root_rad_s"]
 
 REACH_MARGIN = 1.25
-"""How far past the band's top the records must reach for a wider band to be suggested."""
+"""How far past the root a maneuver's content should reach to hold its time constant."""
+
+SHARPER = 0.5
+"""A wider band is suggested where it brings the Cm's standard errors to this fraction or less."""
 
 
 def fastest_root_rad_s(model: ShortPeriodModel, theta: np.ndarray) -> float:
@@ -68,6 +71,14 @@ def band_reach_notes(records: Sequence[Record], model: ShortPeriodModel, theta: 
                      ) -> list[str]:
     """Sentences for a fitted short-period root above the band's top (none where it is inside).
 
+    Where the root lies above the band's top, the records' reach is found
+    (their elevator power and coherence, up to half the Nyquist frequency) and
+    the model is fitted from ``theta`` twice more, plainly (white noise, every
+    parameter free), in the band and in the band up to the reach: a wider band
+    is suggested where it brings the pitching-moment derivatives' standard
+    errors to :data:`SHARPER` of the band's or less (their geometric mean), i.e.
+    where the data then tell the root's time constant from the delay.
+
     Parameters
     ----------
     records : sequence of Record
@@ -79,33 +90,64 @@ def band_reach_notes(records: Sequence[Record], model: ShortPeriodModel, theta: 
     band_rad_s : (float, float)
         The band the fit used [rad/s].
     outputs : sequence of str, optional
-        The outputs fitted (for the coherence; default those measured).
+        The outputs fitted (default the model's).
 
     Returns
     -------
     list of str
         Empty, or one sentence: the root, the band, how far the records' input
-        and coherence reach, and the ``--band`` that covers it (or that none does).
+        and coherence reach, what the wider band does to the errors, and the
+        ``--band`` to give (or that this maneuver cannot tell them apart).
     """
     lo, hi = (float(b) for b in band_rad_s)
     root = fastest_root_rad_s(model, theta)
     if not np.isfinite(root) or root <= hi:
         return []
-    nyquist_half = 0.5 * np.pi / max(float(r.dt) for r in records)
-    try:
-        choice = choose_band(records, outputs=[o for o in (outputs or ()) if o in
-                                               ("alpha", "q", "az")] or None,
-                             max_rad_s=nyquist_half)
-        reach = float(choice.band_rad_s[1])
-    except SettingsError:
-        reach = hi
+    reach, ratio = _reach(records, model, theta, lo, hi, list(outputs or model.outputs))
     head = (f"the fitted short period's fastest root, {root:.3g} rad/s, lies above the "
             f"band's top, {hi:.3g} rad/s: inside the band it is a phase lag, which an input "
             "delay also gives, so its time constant and the delay trade, and with them the "
             "scale of every Cm")
-    if reach >= REACH_MARGIN * hi:
-        return [f"{head}; the elevator's power and the coherence reach {reach:.3g} rad/s: "
-                f"--band {lo:.3g} {reach:.3g} brings in the frequencies that tell them apart"]
-    return [f"{head}; the elevator's power and the coherence reach only {reach:.3g} rad/s, "
-            f"so this maneuver cannot tell them apart (one with content to "
-            f"{REACH_MARGIN * root:.2g} rad/s can)"]
+    if not reach > hi:
+        return [f"{head}; the elevator's power and the coherence end at the band's top, so "
+                f"this maneuver cannot tell them apart (one with content to "
+                f"{REACH_MARGIN * root:.2g} rad/s can)"]
+    where = (f"the elevator's power and the coherence reach {reach:.3g} rad/s, and fitted "
+             f"to there the Cm's standard errors are {ratio:.2g} of this band's")
+    if ratio <= SHARPER:
+        return [f"{head}; {where}: --band {lo:.3g} {reach:.3g} tells them apart"]
+    return [f"{head}; {where}, so this maneuver cannot tell them apart (one with more of its "
+            f"power above {hi:.3g} rad/s can)"]
+
+
+def _reach(records: Sequence[Record], model: ShortPeriodModel, theta: np.ndarray, lo: float,
+           hi: float, outputs: Sequence[str]) -> tuple[float, float]:
+    """How far the records reach, and the Cm's standard errors fitted to there over the band's.
+
+    The ratio is ``nan`` where either fit fails.
+    """
+    from downwash.estimation.fitting import fit
+    from downwash.spectra import record_spectrum
+
+    coherent = [o for o in outputs if o in ("alpha", "q", "az")] or None
+    nyquist_half = 0.5 * np.pi / max(float(r.dt) for r in records)
+    try:
+        reach = float(choose_band(records, outputs=coherent,
+                                  max_rad_s=nyquist_half).band_rad_s[1])
+    except SettingsError:
+        return hi, float("nan")
+    if reach <= hi:
+        return reach, float("nan")
+    start = dict(zip(model.parameter_names, np.asarray(theta, dtype=float).tolist(), strict=True))
+    moments = model.parameter_names[3:6]  # Cm_alpha, Cm_q, Cm_delta_e (or M_alpha ...)
+    se = []
+    for band in ((lo, hi), (lo, reach)):
+        try:
+            result = fit([record_spectrum(r, band, outputs=outputs) for r in records], model,
+                         start=start)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):  # no answer: say none
+            return reach, float("nan")
+        errors = dict(zip(result.free, result.standard_errors, strict=True))
+        se.append(np.array([errors.get(n, np.nan) for n in moments]))
+    with np.errstate(all="ignore"):
+        return reach, float(np.exp(np.mean(np.log(se[1] / se[0]))))
