@@ -112,6 +112,9 @@ def band_reach_notes(records: Sequence[Record], model: ShortPeriodModel, theta: 
         return [f"{head}; the elevator's power and the coherence end at the band's top, so "
                 f"this maneuver cannot tell them apart (one with content to "
                 f"{REACH_MARGIN * root:.2g} rad/s can)"]
+    if not np.isfinite(ratio):  # a plain fit failed: the reach, without a claim
+        return [f"{head}; the elevator's power and the coherence reach {reach:.3g} rad/s: "
+                f"--band {lo:.3g} {reach:.3g} brings more of the root's frequencies in"]
     where = (f"the elevator's power and the coherence reach {reach:.3g} rad/s, and fitted "
              f"to there the Cm's standard errors are {ratio:.2g} of this band's")
     if ratio <= SHARPER:
