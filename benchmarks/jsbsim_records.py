@@ -718,9 +718,11 @@ LENGTH = {"c172p": 8.28, "c310": 8.94}  # [m] overall length of the Cessna 172P 
 
 
 def measure_nuisances(record: Record, *, max_steps: int = 20000,
-                      dynamic_pressure: bool = False) -> dict[str, dict]:
+                      dynamic_pressure: bool = False,
+                      band: tuple[float, float] | None = None) -> dict[str, dict]:
     """Issue 23's measure: ``sample`` and ``diagnose`` with their defaults, the data
-    system's nuisances marginalised (the same builder's priors).
+    system's nuisances marginalised (the same builder's priors); ``band`` as
+    ``--band`` gives it to both (default each one's own choice).
 
     ``sample`` as ``downwash sample RECORD --model quasi-steady --prior P`` runs it:
     the record's own band, the prior ``downwash prior`` writes for the record's
@@ -737,7 +739,7 @@ def measure_nuisances(record: Record, *, max_steps: int = 20000,
     truth = record.truth
     model = build_model("quasi-steady", record.aircraft, record.flight)
     start = time.perf_counter()
-    result = diagnose([record], model="quasi-steady",
+    result = diagnose([record], model="quasi-steady", band=band,
                       dynamic_pressure="auto" if dynamic_pressure else "off")
     out = {"diagnose": {"misses": misses(result.data["final"]["estimates"], truth),
                         "marginalised": {p: v for e in result.data.get("marginalised", {})
@@ -751,7 +753,7 @@ def measure_nuisances(record: Record, *, max_steps: int = 20000,
     extended, prior = prior_with_nuisances(default_prior_text(model), "default", model,
                                            nuisances, aircraft=record.aircraft,
                                            outputs=model.outputs)
-    spectra = [record_spectrum(record)]
+    spectra = [record_spectrum(record, band)]
     if dynamic_pressure and wants_conditioning([record], "auto"):  # as the CLI's setup does
         _, spectra, _ = pressure_conditioned([record], spectra, model)
     run = sample_posterior(spectra, extended, prior, seed=0,
@@ -774,7 +776,30 @@ def measure_nuisances(record: Record, *, max_steps: int = 20000,
         "adjustment": str(run.tree.attrs.get("likelihood_adjustment", "none")),
         "noise_model": str(run.tree.attrs.get("noise_model", "")),
         "wall_s": time.perf_counter() - start}
+    if band is not None:
+        out["band_rad_s"] = [float(band[0]), float(band[1])]
     return out
+
+
+def noted_band(record: Record) -> tuple[float, float] | None:
+    """The ``--band`` a fit's band note suggests for the record (``None`` where it has none).
+
+    The user's path after :func:`downwash.estimation.band_reach.band_reach_notes`:
+    ``quasi-steady+time-delay`` fitted in the record's own band; where its fastest
+    root lies above the band's top and the record reaches further, the band the
+    note names.
+    """
+    import re
+
+    from downwash.estimation.band_reach import band_reach_notes
+
+    model = build_model("quasi-steady+time-delay", record.aircraft, record.flight)
+    result = fit([record_spectrum(record)], model)
+    for note in band_reach_notes([record], model, result.theta, result.band_rad_s):
+        found = re.search(r"--band (\S+) (\S+) ", note)
+        if found:
+            return float(found.group(1)), float(found.group(2))
+    return None
 
 
 def summarise(results: Mapping[str, Mapping[str, dict]], method: str,
@@ -802,6 +827,9 @@ def main(argv=None) -> int:
     parser.add_argument("--dynamic-pressure", action="store_true",
                         help="with --nuisances: condition the records for the dynamic "
                              "pressure first, as --dynamic-pressure auto does")
+    parser.add_argument("--follow-band-notes", action="store_true",
+                        help="with --nuisances: give both the --band a fit's band note "
+                             "suggests, where it suggests one (noted_band)")
     parser.add_argument("--declare-sensors", action="store_true",
                         help="with --nuisances: measure with the aircraft's length and the "
                              "vane and accelerometer at the CG declared (with_sensors)")
@@ -814,7 +842,7 @@ def main(argv=None) -> int:
         write_committed(args.outdir, args.tests)
     if args.nuisances and args.measure:
         return _measure_nuisances(args.outdir, cases, args.dynamic_pressure,
-                                  args.declare_sensors)
+                                  args.declare_sensors, args.follow_band_notes)
     if not args.measure:
         return 0
     results = {}
@@ -834,16 +862,19 @@ def main(argv=None) -> int:
 
 
 def _measure_nuisances(outdir: Path, cases, dynamic_pressure: bool = False,
-                       declare_sensors: bool = False) -> int:
+                       declare_sensors: bool = False, follow_band_notes: bool = False) -> int:
     """Run :func:`measure_nuisances` on every case; print coverage and RMS z of the Cm."""
     results = {}
     for case in cases:
         record = read_record(outdir / f"{case.name}.csv")
         if declare_sensors:
             record = with_sensors(record)
-        results[case.name] = measure_nuisances(record, dynamic_pressure=dynamic_pressure)
+        band = noted_band(record) if follow_band_notes else None
+        results[case.name] = measure_nuisances(record, dynamic_pressure=dynamic_pressure,
+                                               band=band)
         print(case.name, json.dumps(results[case.name]), flush=True)
-    tag = "-dynamic-pressure" * dynamic_pressure + "-sensors" * declare_sensors
+    tag = ("-dynamic-pressure" * dynamic_pressure + "-sensors" * declare_sensors
+           + "-band-notes" * follow_band_notes)
     (outdir / f"measured_nuisances{tag}.json").write_text(json.dumps(results, indent=1) + "\n",
                                                     encoding="utf-8")
     cm = ("Cm_alpha", "Cm_q", "Cm_delta_e")
