@@ -68,13 +68,21 @@ def test_a_root_above_the_band_is_said_and_the_wider_band_recovers_jsbsims_deriv
 
 def test_a_root_beyond_what_the_record_reaches_is_said_to_stay_unresolved():
     record = read_record(JSBSIM / "c310-3211-none-s1.csv")
-    model = build_model("quasi-steady", record.aircraft, record.flight)
-    theta = np.array([record.truth[p] for p in model.parameter_names])
+    model = build_model("quasi-steady+time-delay", record.aircraft, record.flight)
+    theta = np.array([record.truth.get(p, 0.010) for p in model.parameter_names])
     theta[3:6] *= 3.0  # every Cm three times JSBSim's: the fast root near 60 rad/s
     band = (0.628, 27.0)  # already as far as the elevator's power and the coherence reach
     assert fastest_root_rad_s(model, theta) > 2 * band[1]
     notes = band_reach_notes([record], model, theta, band)
     assert len(notes) == 1 and "cannot tell them apart" in notes[0] and "--band" not in notes[0]
+
+
+def test_no_note_for_a_model_without_a_delay():
+    record = read_record(JSBSIM / "c310-3211-none-s1.csv")
+    model = build_model("quasi-steady", record.aircraft, record.flight)
+    result = fit([record_spectrum(record)], model)
+    assert fastest_root_rad_s(model, result.theta) > result.band_rad_s[1]
+    assert band_reach_notes([record], model, result.theta, result.band_rad_s) == []
 
 
 def test_no_note_where_the_short_period_lies_inside_the_band():
@@ -94,3 +102,17 @@ def test_fit_says_it_in_its_json_and_in_one_warning_line():
     assert len(notes) == 1 and "--band" in notes[0]
     warned = [line for line in proc.stderr.splitlines() if "fastest root" in line]
     assert len(warned) == 1 and warned[0].startswith("downwash fit: warning:")
+
+
+def test_diagnose_says_it_for_its_final_answer_with_the_marginalised_delay(tmp_path):
+    """diagnose's final model holds no delay; its answer marginalises one: the note is on that."""
+    proc = subprocess.run([sys.executable, "-m", "downwash.cli", "diagnose",
+                           str(JSBSIM / "c310-3211-none-s1.csv"), "--model", "quasi-steady",
+                           "--out", str(tmp_path / "d"), "--quiet", "--json"],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    band = json.loads(proc.stdout)["conditioning"]["band"]
+    notes = band["root_notes"]
+    assert len(notes) == 1 and "--band 0.628 27 tells them apart" in notes[0]
+    assert notes[0] in band["notes"]
+    assert "tells them apart" in (tmp_path / "d" / "report.md").read_text(encoding="utf-8")

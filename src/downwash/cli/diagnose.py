@@ -155,6 +155,8 @@ def _print_text(data: dict) -> None:
     print(f"records: {', '.join(data['records'])}")
     print(f"band {band['band_rad_s'][0]:.4g}..{band['band_rad_s'][1]:.4g} rad/s "
           f"({band['source']}); outputs {', '.join(data['conditioning']['outputs'])}")
+    for note in band.get("root_notes", []):
+        print(textwrap.fill(note, width=100, initial_indent="  ", subsequent_indent="  "))
     print(f"starting model {b['model']}: residual "
           f"{'white' if b['residual_white'] else 'not white'} (p = {b['whiteness_p']:.3g})")
     _print_err("error", b["error"])

@@ -113,17 +113,21 @@ def step_record(state: State, win: Trial, analysis: dict, new_analysis: dict,
 
 
 def conditioning_document(choice: BandChoice, state: State, outputs: Sequence[str],
-                          records: Sequence[Record] = ()) -> dict:
+                          records: Sequence[Record] = (), answer: State | None = None) -> dict:
     """The JSON of the conditioning: band, spectra notes and trims, drift removed.
 
     With the ``records``, the band's notes end with
-    :func:`~downwash.estimation.band_reach.band_reach_notes` for the final fit (a
-    short-period root above the band's top).
+    :func:`~downwash.estimation.band_reach.band_reach_notes` for the final
+    answer ``answer`` (default ``state``; the state with the data system's
+    nuisances where the final answer marginalises them): a short-period root
+    above the band's top. ``root_notes`` holds them too.
     """
     band = choice.to_json()
     if records:
-        band["notes"] += band_reach_notes(records, state.model, state.fit.theta,
-                                          choice.band_rad_s, outputs)
+        answer = answer or state
+        band["root_notes"] = band_reach_notes(records, answer.model, answer.fit.theta,
+                                              choice.band_rad_s, outputs)
+        band["notes"] += band["root_notes"]
     return {
         "band": band,
         "spectra": [{"maneuver": s.name, "notes": list(s.notes),

@@ -515,7 +515,7 @@ def _result(setup: _Setup, baseline: State, baseline_doc: dict, state: State, an
             "rejected": [v for c, v in verdicts.items() if c not in added],
             "final": final_doc,
             "conditioning": conditioning_document(setup.choice, state, setup.outputs,
-                                                  setup.records),
+                                                  setup.records, ext),
             "records": [r.source or r.name for r in setup.records],
             "tests": {"whiteness": analysis["test"],
                       "score": "Lagrange-multiplier (score) test, chi-square with k dof",

@@ -95,11 +95,14 @@ def band_reach_notes(records: Sequence[Record], model: ShortPeriodModel, theta: 
     Returns
     -------
     list of str
-        Empty, or one sentence: the root, the band, how far the records' input
-        and coherence reach, what the wider band does to the errors, and the
-        ``--band`` to give (or that this maneuver cannot tell them apart).
+        Empty (also for a model without ``time_delay``: nothing then trades with
+        the root), or one sentence: the root, the band, how far the records'
+        input and coherence reach, what the wider band does to the errors, and
+        the ``--band`` to give (or that this maneuver cannot tell them apart).
     """
     lo, hi = (float(b) for b in band_rad_s)
+    if "time_delay" not in model.parameter_names:  # nothing in the model to trade with
+        return []
     root = fastest_root_rad_s(model, theta)
     if not np.isfinite(root) or root <= hi:
         return []
