@@ -31,8 +31,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from downwash.errors import SettingsError
+from downwash.estimation.fitting import fit
 from downwash.models import ShortPeriodModel
 from downwash.records.record import Record
+from downwash.spectra import record_spectrum
 from downwash.spectra.band import choose_band
 
 __all__ = ["REACH_MARGIN", "SHARPER", "band_reach_notes", "fastest_root_rad_s"]
@@ -132,9 +134,6 @@ def _reach(records: Sequence[Record], model: ShortPeriodModel, theta: np.ndarray
 
     The ratio is ``nan`` where either fit fails.
     """
-    from downwash.estimation.fitting import fit
-    from downwash.spectra import record_spectrum
-
     coherent = [o for o in outputs if o in ("alpha", "q", "az")] or None
     nyquist_half = 0.5 * np.pi / max(float(r.dt) for r in records)
     try:
