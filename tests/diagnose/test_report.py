@@ -1,6 +1,6 @@
 """The report's next step: the final answer's model as ``sample`` takes it."""
 
-from downwash.diagnose.report import final_model_name, final_outputs_option
+from downwash.diagnose.report import final_band_option, final_model_name, final_outputs_option
 
 
 def _result(model, effects, kept):
@@ -50,3 +50,12 @@ def test_the_next_step_samples_the_outputs_the_final_answer_was_fitted_to():
     assert final_outputs_option(d) == ""
     d["conditioning"]["outputs"] = ["alpha", "q"]  # diagnose --outputs alpha,q
     assert final_outputs_option(d) == " --outputs alpha,q"
+
+
+def test_the_next_step_samples_in_the_band_the_user_gave_diagnose():
+    """sample chooses its own band (the records' suggestion) unless told: diagnose run with
+    --band would otherwise hand on a posterior of another likelihood than its answer's."""
+    d = {"conditioning": {"band": {"source": "user", "band_rad_s": [0.628, 27.0]}}}
+    assert final_band_option(d) == " --band 0.628 27"
+    d["conditioning"]["band"]["source"] = "suggested"
+    assert final_band_option(d) == ""

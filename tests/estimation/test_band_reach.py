@@ -115,4 +115,5 @@ def test_diagnose_says_it_for_its_final_answer_with_the_marginalised_delay(tmp_p
     notes = band["root_notes"]
     assert len(notes) == 1 and "--band 0.628 27 tells them apart" in notes[0]
     assert notes[0] in band["notes"]
-    assert "tells them apart" in (tmp_path / "d" / "report.md").read_text(encoding="utf-8")
+    report = (tmp_path / "d" / "report.md").read_text(encoding="utf-8")
+    assert "tells them apart" in report and "run diagnose again with the `--band`" in report

@@ -42,6 +42,7 @@ from downwash.diagnose import (
 from downwash.diagnose.consistency import AGREEMENT_SE
 from downwash.diagnose.report import (
     FINAL_PRIOR,
+    final_band_option,
     final_model_name,
     final_outputs_option,
     posterior_lines,
@@ -333,7 +334,8 @@ def cmd_diagnose(args) -> int:
             for line in posterior_lines(result.data["posterior"]):
                 print(f"  {line}")
         if args.out is not None:
-            print(f"next: downwash sample {' '.join(args.records)} --model "
+            print(f"next: downwash sample {' '.join(args.records)}"
+                  f"{final_band_option(result.data)} --model "
                   f"{final_model_name(result.data)}{final_outputs_option(result.data)} "
                   f"--prior {Path(args.out) / FINAL_PRIOR} --out final.nc")
     return 0

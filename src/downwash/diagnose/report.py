@@ -15,8 +15,8 @@ from downwash.plots import save_figure
 from downwash.priors.defaults import default_prior_text
 from downwash.priors.nuisances import NUISANCE_EFFECTS
 
-__all__ = ["FINAL_MODEL", "FINAL_PRIOR", "final_model_name", "final_outputs_option",
-           "posterior_lines", "report_markdown", "write_report_folder"]
+__all__ = ["FINAL_MODEL", "FINAL_PRIOR", "final_band_option", "final_model_name",
+           "final_outputs_option", "posterior_lines", "report_markdown", "write_report_folder"]
 
 OUTPUT_UNITS = {"alpha": "rad", "q": "rad/s", "az": "m/s^2"}
 """Units of the outputs (the RMS column of the error tables)."""
@@ -181,6 +181,19 @@ def final_outputs_option(d: Mapping) -> str:
     return f" --outputs {','.join(outputs)}"
 
 
+def final_band_option(d: Mapping) -> str:
+    """`` --band LO HI`` where diagnose ran on the user's band (``sample`` would choose its own).
+
+    Empty where diagnose took the band the records suggest, which ``sample``
+    then suggests too.
+    """
+    band = d.get("conditioning", {}).get("band", {})
+    if band.get("source") != "user":
+        return ""
+    lo, hi = band["band_rad_s"]
+    return f" --band {lo:.6g} {hi:.6g}"
+
+
 def final_model_name(d: Mapping) -> str:
     """The final answer's model as ``fit`` and ``sample`` take it.
 
@@ -225,8 +238,13 @@ def _next_lines(d: Mapping, folder: str | None) -> list[str]:
             + ("; the bias drifts are re-estimated and removed, not sampled" if
                BIAS in d["final"]["effects"] else "") + "). Sample its posterior, on the "
             "outputs the final answer was fitted to, with:", "",
-            f"    downwash sample {records} --model {final_model_name(d)}"
-            f"{final_outputs_option(d)} --prior {prior} --out final.nc"]
+            f"    downwash sample {records}{final_band_option(d)} --model {final_model_name(d)}"
+            f"{final_outputs_option(d)} --prior {prior} --out final.nc",
+            *(["", "Better first, as the band's note above says: this record's delay and its "
+               "short period's fast root are told apart only in a wider band, so run diagnose "
+               "again with the `--band` the note gives, then the next step it reports."]
+              if any("tells them apart" in n
+                     for n in d["conditioning"]["band"].get("root_notes", ())) else [])]
 
 
 def _tail_lines(d: Mapping, figures: Sequence[str]) -> list[str]:
