@@ -2,7 +2,8 @@
 
 For each record of ``DIR`` (written by ``jsbsim_records.py DIR --nuisances``):
 ``downwash diagnose RECORD --model quasi-steady --out DIR/user-path/NAME``,
-then the command its report gives under "Next step" (``downwash sample
+re-run once with the ``--band`` its report's band note gives where the report
+says to, then the command its report gives under "Next step" (``downwash sample
 RECORD --model FINAL [--outputs ...] --prior DIR/.../final-prior.toml``, the CLI's defaults:
 noise model and robust adjustment ``auto``, the data system's nuisances
 marginalised), each a fresh process. Reports, per record, the final model,
@@ -32,6 +33,8 @@ import numpy as np
 HERE = Path(__file__).parent
 CM = ("Cm_alpha", "Cm_q", "Cm_delta_e")
 NEXT = re.compile(r"downwash sample .* --model (\S+)(?: --outputs (\S+))? --prior (\S+)")
+BAND = re.compile(r"--band (\S+) (\S+) --model")
+AGAIN = re.compile(r"--band (\S+) (\S+) tells them apart")
 
 
 def _cli(*words: str) -> subprocess.CompletedProcess:
@@ -47,22 +50,30 @@ def user_path(csv: Path, out: Path) -> dict:
 
     truth = read_record(csv).truth
     started = time.perf_counter()
-    done = _cli("diagnose", str(csv), "--model", "quasi-steady", "--out", str(out),
-                "--overwrite", "--quiet")
-    report = out / "report.md"
-    step = NEXT.search(report.read_text(encoding="utf-8")) if report.exists() else None
+    band: list[str] = []
+    for _ in range(2):  # the report may send the user back with a wider band, once
+        done = _cli("diagnose", str(csv), "--model", "quasi-steady", *band, "--out", str(out),
+                    "--overwrite", "--quiet")
+        report = out / "report.md"
+        text = report.read_text(encoding="utf-8") if report.exists() else ""
+        again = AGAIN.search(text) if "run diagnose again" in text and not band else None
+        if again is None:
+            break
+        band = ["--band", again.group(1), again.group(2)]
+    step = NEXT.search(text)
     if step is None:
         return {"error": f"diagnose exit {done.returncode}: {done.stderr.strip()[-300:]}"}
     model, outputs, prior = step.group(1), step.group(2), step.group(3)
+    given = BAND.search(step.group(0))
     middle = time.perf_counter()
-    done = _cli("sample", str(csv), "--model", model,
-                *(["--outputs", outputs] if outputs else []), "--prior", prior,
+    done = _cli("sample", str(csv), *(["--band", *given.groups()] if given else []),
+                "--model", model, *(["--outputs", outputs] if outputs else []), "--prior", prior,
                 "--out", str(out / "final.nc"), "--overwrite", "--quiet", "--json")
     if done.returncode not in (0, 3) or not (out / "final.nc").exists():
         return {"model": model, "error": f"sample exit {done.returncode}: "
                 f"{done.stderr.strip()[-300:]}"}
     tree = xr.open_datatree(out / "final.nc")
-    row = {"model": model, "outputs": outputs, "diagnose_s": middle - started,
+    row = {"model": model, "outputs": outputs, "band": band[1:], "diagnose_s": middle - started,
            "sample_s": time.perf_counter() - middle, "converged": done.returncode == 0,
            "noise_model": str(tree.attrs.get("noise_model")),
            "adjustment": str(tree.attrs.get("likelihood_adjustment"))}
