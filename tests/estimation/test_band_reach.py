@@ -117,3 +117,13 @@ def test_diagnose_says_it_for_its_final_answer_with_the_marginalised_delay(tmp_p
     assert notes[0] in band["notes"]
     report = (tmp_path / "d" / "report.md").read_text(encoding="utf-8")
     assert "tells them apart" in report and "run diagnose again with the `--band`" in report
+
+
+def test_no_note_where_the_fit_held_the_delay():
+    record = read_record(JSBSIM / "c310-3211-none-s1.csv")
+    model = build_model("quasi-steady+time-delay", record.aircraft, record.flight)
+    result = fit([record_spectrum(record)], model, fixed={"time_delay": 0.010})
+    assert "time_delay" not in result.free
+    assert fastest_root_rad_s(model, result.theta) > result.band_rad_s[1]
+    assert band_reach_notes([record], model, result.theta, result.band_rad_s,
+                            free=result.free) == []

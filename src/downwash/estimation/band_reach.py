@@ -69,8 +69,8 @@ def fastest_root_rad_s(model: ShortPeriodModel, theta: np.ndarray) -> float:
 
 
 def band_reach_notes(records: Sequence[Record], model: ShortPeriodModel, theta: np.ndarray,
-                     band_rad_s: Sequence[float], outputs: Sequence[str] | None = None
-                     ) -> list[str]:
+                     band_rad_s: Sequence[float], outputs: Sequence[str] | None = None, *,
+                     free: Sequence[str] | None = None) -> list[str]:
     """Sentences for a fitted short-period root above the band's top (none where it is inside).
 
     Where the root lies above the band's top, the records' reach is found
@@ -93,18 +93,20 @@ def band_reach_notes(records: Sequence[Record], model: ShortPeriodModel, theta: 
         The band the fit used [rad/s].
     outputs : sequence of str, optional
         The outputs fitted (default the model's).
+    free : sequence of str, optional
+        The parameters the fit estimated (default all the model's).
 
     Returns
     -------
     list of str
-        Empty (also for a model without ``time_delay``: nothing then trades with
-        the root), or one sentence: the root, the band, how far the records'
+        Empty (also for a model without a free ``time_delay``: nothing then
+        trades with the root), or one sentence: the root, the band, how far the records'
         input and coherence reach, what the wider band does to the errors, and
         the ``--band`` to give (or that this maneuver cannot tell them apart).
     """
     lo, hi = (float(b) for b in band_rad_s)
-    if "time_delay" not in model.parameter_names:  # nothing in the model to trade with
-        return []
+    if "time_delay" not in (model.parameter_names if free is None else free):
+        return []  # nothing in the model to trade with
     root = fastest_root_rad_s(model, theta)
     if not np.isfinite(root) or root <= hi:
         return []
