@@ -243,8 +243,8 @@ def _next_lines(d: Mapping, folder: str | None) -> list[str]:
             *(["", "Better first, as the band's note above says: this record's delay and its "
                "short period's fast root are told apart only in a wider band, so run diagnose "
                "again with the `--band` the note gives, then the next step it reports."]
-              if any("tells them apart" in n
-                     for n in d["conditioning"]["band"].get("root_notes", ())) else [])]
+              if any("tells them apart" in n for n in d.get("conditioning", {})
+                     .get("band", {}).get("root_notes", ())) else [])]
 
 
 def _tail_lines(d: Mapping, figures: Sequence[str]) -> list[str]:
