@@ -30,11 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
+from downwash.estimation.band_reach import TELLS_APART
+
 HERE = Path(__file__).parent
 CM = ("Cm_alpha", "Cm_q", "Cm_delta_e")
 NEXT = re.compile(r"downwash sample .* --model (\S+)(?: --outputs (\S+))? --prior (\S+)")
 BAND = re.compile(r"--band (\S+) (\S+) --model")
-AGAIN = re.compile(r"--band (\S+) (\S+) tells them apart")
+AGAIN = re.compile(r"--band (\S+) (\S+) " + re.escape(TELLS_APART))
 
 
 def _cli(*words: str) -> subprocess.CompletedProcess:

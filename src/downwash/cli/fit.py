@@ -70,8 +70,8 @@ def cmd_fit(args) -> int:
                               condition_sources(records, args.aircraft)))
     check_lift_slope(data["estimates"], force=args.force)
     data["implausible"] = implausible_estimates(data["estimates"])
-    data["band_notes"] = band_reach_notes(records, model, result.theta, data["band_rad_s"],
-                                          outputs, free=result.free)
+    data["band_notes"] = band_reach_notes(records, model, result.theta, result.band_rad_s,
+                                          free=result.free)
     for message in [*data["implausible"], *data["band_notes"]]:
         warnings.warn(message, DownwashWarning, stacklevel=2)
     if args.json:

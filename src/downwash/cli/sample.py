@@ -142,10 +142,8 @@ def cmd_sample(args) -> int:
     summary = summarize(result.tree)
     summary["message"] = summary["message"].replace("(raise the step limit)", "(--steps)")
     _warn_coloured(summary)
-    summary["band_notes"] = band_reach_notes(
-        records, model, result.fit.theta,
-        (max(s.band[0] for s in spectra), min(s.band[1] for s in spectra)), outputs,
-        free=result.fit.free)
+    summary["band_notes"] = band_reach_notes(records, model, result.fit.theta,
+                                             result.fit.band_rad_s, free=result.fit.free)
     for message in summary["band_notes"]:
         warnings.warn(message, DownwashWarning, stacklevel=2)
     if args.json:

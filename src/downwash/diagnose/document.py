@@ -126,7 +126,7 @@ def conditioning_document(choice: BandChoice, state: State, outputs: Sequence[st
     if records:
         answer = answer or state
         band["root_notes"] = band_reach_notes(records, answer.model, answer.fit.theta,
-                                              choice.band_rad_s, outputs, free=answer.fit.free)
+                                              choice.band_rad_s, free=answer.fit.free)
         band["notes"] += band["root_notes"]
     return {
         "band": band,

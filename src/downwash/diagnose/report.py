@@ -8,6 +8,7 @@ from pathlib import Path
 from downwash._files import json_text, prepare_report_folder, write_text_atomic
 from downwash.diagnose.figures import plot_bode, plot_residual_spectra, plot_time_histories
 from downwash.diagnose.loop import DiagnoseResult
+from downwash.estimation.band_reach import TELLS_APART
 from downwash.estimation.drift import BIAS
 from downwash.models import OUTPUTS, SpeedAttitude, build_model, parameter_unit
 from downwash.models.forms import DIMENSIONAL_OF
@@ -243,7 +244,7 @@ def _next_lines(d: Mapping, folder: str | None) -> list[str]:
             *(["", "Better first, as the band's note above says: this record's delay and its "
                "short period's fast root are told apart only in a wider band, so run diagnose "
                "again with the `--band` the note gives, then the next step it reports."]
-              if any("tells them apart" in n for n in d.get("conditioning", {})
+              if any(TELLS_APART in n for n in d.get("conditioning", {})
                      .get("band", {}).get("root_notes", ())) else [])]
 
 

@@ -26,6 +26,7 @@ in the band to 27 rad/s, where the Cm's errors are a third of the band's.)
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -33,17 +34,20 @@ import numpy as np
 from downwash.errors import SettingsError
 from downwash.estimation.fitting import fit
 from downwash.models import ShortPeriodModel
-from downwash.records.record import Record
+from downwash.records.record import OUTPUTS, Record
 from downwash.spectra import record_spectrum
 from downwash.spectra.band import choose_band
 
-__all__ = ["REACH_MARGIN", "SHARPER", "band_reach_notes", "fastest_root_rad_s"]
+__all__ = ["REACH_MARGIN", "SHARPER", "TELLS_APART", "band_reach_notes", "fastest_root_rad_s"]
 
 REACH_MARGIN = 1.25
 """How far past the root a maneuver's content should reach to hold its time constant."""
 
 SHARPER = 0.5
 """A wider band is suggested where it brings the Cm's standard errors to this fraction or less."""
+
+TELLS_APART = "tells them apart"
+"""The words that end a note suggesting a ``--band`` (what diagnose's next step looks for)."""
 
 
 def fastest_root_rad_s(model: ShortPeriodModel, theta: np.ndarray) -> float:
@@ -69,8 +73,8 @@ def fastest_root_rad_s(model: ShortPeriodModel, theta: np.ndarray) -> float:
 
 
 def band_reach_notes(records: Sequence[Record], model: ShortPeriodModel, theta: np.ndarray,
-                     band_rad_s: Sequence[float], outputs: Sequence[str] | None = None, *,
-                     free: Sequence[str] | None = None) -> list[str]:
+                     band_rad_s: Sequence[float], *, free: Sequence[str] | None = None
+                     ) -> list[str]:
     """Sentences for a fitted short-period root above the band's top (none where it is inside).
 
     Where the root lies above the band's top, the records' reach is found
@@ -86,13 +90,11 @@ def band_reach_notes(records: Sequence[Record], model: ShortPeriodModel, theta: 
     records : sequence of Record
         The fitted maneuvers.
     model : ShortPeriodModel
-        The fitted model.
+        The fitted model (its outputs the ones fitted).
     theta : ndarray
         Its full parameter vector at the estimate.
     band_rad_s : (float, float)
         The band the fit used [rad/s].
-    outputs : sequence of str, optional
-        The outputs fitted (default the model's).
     free : sequence of str, optional
         The parameters the fit estimated (default all the model's).
 
@@ -110,7 +112,7 @@ def band_reach_notes(records: Sequence[Record], model: ShortPeriodModel, theta: 
     root = fastest_root_rad_s(model, theta)
     if not np.isfinite(root) or root <= hi:
         return []
-    reach, ratio = _reach(records, model, theta, lo, hi, list(outputs or model.outputs))
+    reach, ratio = _reach(records, model, theta, lo, hi)
     head = (f"the fitted short period's fastest root, {root:.3g} rad/s, lies above the "
             f"band's top, {hi:.3g} rad/s: inside the band it is a phase lag, which an input "
             "delay also gives, so its time constant and the delay trade, and with them the "
@@ -125,22 +127,21 @@ def band_reach_notes(records: Sequence[Record], model: ShortPeriodModel, theta: 
     where = (f"the elevator's power and the coherence reach {reach:.3g} rad/s, and fitted "
              f"to there the Cm's standard errors are {ratio:.2g} of this band's")
     if ratio <= SHARPER:
-        return [f"{head}; {where}: --band {lo:.3g} {reach:.3g} tells them apart"]
+        return [f"{head}; {where}: --band {lo:.3g} {reach:.3g} {TELLS_APART}"]
     return [f"{head}; {where}, so this maneuver cannot tell them apart (one with more of its "
             f"power above {hi:.3g} rad/s can)"]
 
 
 def _reach(records: Sequence[Record], model: ShortPeriodModel, theta: np.ndarray, lo: float,
-           hi: float, outputs: Sequence[str]) -> tuple[float, float]:
+           hi: float) -> tuple[float, float]:
     """How far the records reach, and the Cm's standard errors fitted to there over the band's.
 
     The ratio is ``nan`` where either fit fails.
     """
-    coherent = [o for o in outputs if o in ("alpha", "q", "az")] or None
-    nyquist_half = 0.5 * np.pi / max(float(r.dt) for r in records)
-    try:
-        reach = float(choose_band(records, outputs=coherent,
-                                  max_rad_s=nyquist_half).band_rad_s[1])
+    outputs = list(model.outputs)
+    coherent = [o for o in outputs if o in OUTPUTS] or None
+    try:  # uncapped: each record's own half Nyquist frequency still bounds it
+        reach = float(choose_band(records, outputs=coherent, max_rad_s=math.inf).band_rad_s[1])
     except SettingsError:
         return hi, float("nan")
     if reach <= hi:
