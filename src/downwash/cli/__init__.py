@@ -7,6 +7,6 @@ back. Heavy libraries (arviz, matplotlib, dask) load inside the library
 functions that use them, so ``downwash fit`` does not pay for them.
 """
 
-from downwash.cli.main import main
+from downwash.cli.main import main, run
 
-__all__ = ["main"]
+__all__ = ["main", "run"]

@@ -1,7 +1,5 @@
 """``python -m downwash.cli``: the same as the ``downwash`` command."""
 
-import sys
+from downwash.cli.main import run
 
-from downwash.cli.main import main
-
-sys.exit(main())
+run()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import importlib
 import logging
 import os
@@ -22,7 +23,7 @@ from downwash.cli.common import EXIT_STATUS_HELP, with_flags
 from downwash.errors import DownwashError
 from downwash.records import DownwashWarning
 
-__all__ = ["ADD_PARSERS", "CommandModule", "build_parser", "main"]
+__all__ = ["ADD_PARSERS", "CommandModule", "build_parser", "main", "run"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -171,5 +172,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def run() -> None:
+    """The ``downwash`` console script and ``python -m downwash.cli``: :func:`main`, then exit.
+
+    The objects alive when the command starts (the modules imported so far)
+    and when it ends are frozen out of the garbage collector
+    (:func:`gc.freeze`): the collections during the run skip the first, and
+    the interpreter's exit does not walk every object the command made (every
+    file is written and closed, every stream flushed by then). Measured on a
+    ten-prior sensitivity study (4.4 s): 0.4 s of exit, 0.1 s of collections.
+    :func:`main` itself, which tests and scripts call in-process, collects as
+    usual.
+    """
+    gc.freeze()
+    code = main()
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()
