@@ -609,7 +609,7 @@ def _foreign_netcdf(b: Bench) -> Path:
     import xarray as xr
 
     path = b.dir / "foreign.nc"
-    xr.Dataset({"x": ("t", np.arange(3.0))}).to_netcdf(path, engine="h5netcdf")
+    xr.Dataset({"x": ("t", np.arange(3.0))}).to_netcdf(path, engine="netcdf4")
     return path
 
 
@@ -784,7 +784,7 @@ def test_sample_write_is_atomic_and_the_run_is_not_lost(bench, capsys, monkeypat
     monkeypatch.setattr(xr.DataTree, "to_netcdf", real)
     rc, _, err = run(capsys, *argv, "--resume")
     assert rc in (0, EXIT_NOT_CONVERGED), err
-    tree = xr.open_datatree(out, engine="h5netcdf")
+    tree = xr.open_datatree(out, engine="netcdf4")
     assert int(tree.attrs["resumed_at"]) == 40 and int(tree.attrs["n_steps"]) == 40
 
 
@@ -898,7 +898,7 @@ def test_vortex_kernel_is_finite_at_large_arguments():
 def test_result_records_the_rejection_counts(bench):
     import xarray as xr
 
-    tree = xr.open_datatree(bench.run_nc, engine="h5netcdf")
+    tree = xr.open_datatree(bench.run_nc, engine="netcdf4")
     counts = json.loads(tree.attrs["rejections"])
     assert set(counts) == {"outside_prior", "unstable", "non_finite"}
     assert all(isinstance(v, int) and v >= 0 for v in counts.values())

@@ -83,11 +83,11 @@ with files._without_dask():
         raise SystemExit("dask imported inside the guard")
     except ModuleNotFoundError:
         pass
-tree.to_netcdf(sys.argv[1] + "/a.nc", engine="h5netcdf")  # plain xarray: imports dask
+tree.to_netcdf(sys.argv[1] + "/a.nc", engine="netcdf4")  # plain xarray: imports dask
 assert "dask" in sys.modules
 with files._without_dask():  # dask already loaded: the guard does nothing
     import dask.array  # noqa: F401
-back = xr.open_datatree(sys.argv[1] + "/a.nc", engine="h5netcdf")
+back = xr.open_datatree(sys.argv[1] + "/a.nc", engine="netcdf4")
 assert np.array_equal(back["posterior"]["x"].values, np.arange(6.0).reshape(2, 3))
 print("ok")
 '''

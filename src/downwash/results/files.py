@@ -11,7 +11,12 @@ from downwash._files import atomic_path, check_output
 from downwash.errors import RecordError
 from downwash.results import schema
 
-__all__ = ["load_result", "read_tree", "save_result"]
+__all__ = ["ENGINE", "load_result", "read_tree", "save_result"]
+
+#: xarray's engine for result files: the netCDF-C library's Python binding, which
+#: writes a sampled run's tree (36 variables) in 0.035 s against h5netcdf's 0.12 s
+#: and reads either's files (benchmarks/RESULTS.md, issue 27)
+ENGINE = "netcdf4"
 
 
 def save_result(tree, path: str | Path, *, force: bool = False,
@@ -19,7 +24,7 @@ def save_result(tree, path: str | Path, *, force: bool = False,
     """Write a DataTree to NetCDF atomically (refusing to overwrite without ``force``)."""
     path = check_output(path, force=force, inputs=inputs)
     with atomic_path(path) as tmp, _without_dask():
-        tree.to_netcdf(tmp, engine="h5netcdf")
+        tree.to_netcdf(tmp, engine=ENGINE)
     return path
 
 
@@ -68,12 +73,12 @@ def read_tree(path: Path, missing: str = "no such result file"):
     missing : str
         The message for a file that does not exist (after the path).
     """
-    import xarray as xr  # xarray (and h5netcdf) load only for commands that read results
+    import xarray as xr  # xarray (and netCDF4) load only for commands that read results
 
     if not path.is_file():
         raise RecordError(f"{path}: {missing}")
     try:
-        tree = xr.open_datatree(path, engine="h5netcdf")
+        tree = xr.open_datatree(path, engine=ENGINE)
         tree.load()
     except Exception as exc:  # noqa: BLE001 - any reader failure is a bad file
         raise RecordError(f"{path}: not a readable NetCDF result ({type(exc).__name__}: "

@@ -20,7 +20,7 @@ from downwash.results import schema
 __all__ = ["build_datatree", "package_versions"]
 
 _PACKAGES = ("downwash", "numpy", "scipy", "emcee", "arviz", "arviz-base", "arviz-stats",
-             "xarray", "h5netcdf", "corner", "matplotlib")
+             "xarray", "netCDF4", "corner", "matplotlib")
 
 
 def package_versions() -> dict[str, str]:
