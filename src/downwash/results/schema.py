@@ -6,7 +6,7 @@ callers, the ``summary``, ``corner``, ``bode`` and ``compare`` commands)
 goes through the names and functions here; none spells a group, an attribute
 key or a ``constant_data`` variable itself.
 
-Layout of a result file (NetCDF, h5netcdf engine):
+Layout of a result file (NetCDF-4, written with the netCDF4 engine):
 
 ``posterior``
     One variable per sampled quantity (and per tied parameter, derived),
@@ -391,14 +391,13 @@ def importance_group(log_weights: np.ndarray, source_draw: np.ndarray, tree):
 
 
 def resampled(tree, idx: np.ndarray):
-    """A deep copy of ``tree`` whose draws are the flat draws ``idx`` of the original.
+    """A copy of ``tree`` whose draws are the flat draws ``idx`` of the original.
 
-    Every ``(chain, draw)`` variable of the draw groups is resampled; the
-    shapes and coordinates stay.
+    Every ``(chain, draw)`` variable of the draw groups is resampled into a new
+    array; the shapes and coordinates stay. The other arrays (the observed and
+    constant data) are shared with ``tree``, as no result is changed in place.
     """
-    import xarray as xr  # loads with the result trees it serves
-
-    new = tree.copy(deep=True)
+    new = tree.copy(deep=False)
     for group in DRAW_GROUPS:
         if group not in new.children:
             continue
@@ -407,9 +406,8 @@ def resampled(tree, idx: np.ndarray):
             da = ds[var]
             if da.dims[:2] != ("chain", "draw"):
                 continue
-            n = da.shape[0] * da.shape[1]
-            values = np.asarray(da.values).reshape((n,) + da.shape[2:])[idx].reshape(da.shape)
-            ds[var] = xr.DataArray(values, dims=da.dims, coords=da.coords, attrs=da.attrs)
+            flat = np.asarray(da.values).reshape((da.shape[0] * da.shape[1],) + da.shape[2:])
+            ds[var] = da.copy(deep=False, data=np.take(flat, idx, axis=0).reshape(da.shape))
         new[group] = ds
     return new
 
