@@ -9,14 +9,17 @@ seed record (``WORKDIR/seed.csv``, made with ``downwash simulate --model
 unsteady-downwash --input 3211 --noise realistic --seed 2024 --duration 20``
 when missing) with the command's defaults, old and new trees alternating, a
 fixed reference loop timed just before each. ``--jobs`` (extra arguments after
-``--``) are passed to both. Reports the wall time, the folder's size and the
-paths the priors took. Writes ``benchmarks/results/sensitivity.json``
-(``--out``).
+``--``) are passed to both. Both trees are byte-compiled first, as an
+installed package is (an environment with ``PYTHONDONTWRITEBYTECODE`` would
+otherwise compile every module of both trees in every study). Reports the
+wall time, the folder's size and the paths the priors took. Writes
+``benchmarks/results/sensitivity.json`` (``--out``).
 """
 
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import subprocess
@@ -78,6 +81,8 @@ def main() -> None:
     ap.add_argument("--new-extra", default="", help="extra arguments of the new tree's runs")
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
+    for src in (args.old_src, NEW_SRC):
+        compileall.compile_dir(str(src), quiet=1)
     if not (args.work / "seed.csv").is_file():
         subprocess.run([sys.executable, "-m", "downwash.cli", "simulate", "--model",
                         "unsteady-downwash", "--input", "3211", "--noise", "realistic",
