@@ -1,5 +1,7 @@
 """The report's next step: the final answer's model as ``sample`` takes it."""
 
+import math
+
 from downwash.diagnose.report import final_band_option, final_model_name, final_outputs_option
 
 
@@ -59,3 +61,29 @@ def test_the_next_step_samples_in_the_band_the_user_gave_diagnose():
     assert final_band_option(d) == " --band 0.628 27"
     d["conditioning"]["band"]["source"] = "suggested"
     assert final_band_option(d) == ""
+
+
+def test_the_next_step_carries_a_band_the_coherence_narrowed():
+    """Where diagnose's coherence rule took the band in from the input power's by a frequency
+    of the record's grid, sample (input power alone) would fit frequencies the answer left
+    out: the next step gives diagnose's band. Where both hold the same frequencies, it
+    gives none."""
+    from downwash.aircraft import SEED_TRUTH, builtin_aircraft
+    from downwash.models import build_model
+    from downwash.simulation import simulate
+    from downwash.spectra import suggest_band
+    from downwash.spectra.band import choose_band
+
+    aircraft, flight = builtin_aircraft("seed")
+    model = build_model("quasi-steady", aircraft, flight)
+    noisy = {"alpha": 0.003, "q": 0.006, "az": 0.3}  # the doublet's coherence ends early
+    record = simulate(model, SEED_TRUTH, input="doublet", seed=1, duration=20.0, noise=noisy)
+    choice = choose_band([record])
+    lo, hi = choice.band_rad_s
+    assert suggest_band(record)[1] - hi > 2 * math.pi / record.duration  # sample's own is wider
+    option = final_band_option({"conditioning": {"band": choice.to_json()}})
+    assert option == f" --band {lo:.6g} {hi:.6g}"
+    record = simulate(model, SEED_TRUTH, input="3211", seed=1, duration=20.0)
+    choice = choose_band([record])
+    assert choice.band_rad_s != tuple(suggest_band(record))  # 11.94 against 12: one harmonic
+    assert final_band_option({"conditioning": {"band": choice.to_json()}}) == ""

@@ -183,16 +183,32 @@ def final_outputs_option(d: Mapping) -> str:
 
 
 def final_band_option(d: Mapping) -> str:
-    """`` --band LO HI`` where diagnose ran on the user's band (``sample`` would choose its own).
+    """`` --band LO HI`` where ``sample`` would not choose diagnose's band itself.
 
-    Empty where diagnose took the band the records suggest, which ``sample``
-    then suggests too.
+    That is where diagnose ran on the user's band, and where the coherence rule
+    of :func:`~downwash.spectra.band.choose_band` took the band in from a
+    record's input-power band (``sample``'s own choice,
+    :func:`~downwash.spectra.suggest_band`) by at least one frequency of the
+    record's grid (``2 pi / T``, half the input band's lowest frequency
+    ``2 x 2 pi / T``): ``sample`` would otherwise fit frequencies diagnose's
+    answer left out, another likelihood than the answer's. Empty where the two
+    bands hold the same frequencies.
     """
     band = d.get("conditioning", {}).get("band", {})
-    if band.get("source") != "user":
+    if "band_rad_s" not in band:
         return ""
     lo, hi = band["band_rad_s"]
-    return f" --band {lo:.6g} {hi:.6g}"
+    option = f" --band {lo:.6g} {hi:.6g}"
+    if band.get("source") == "user":
+        return option
+    for entry in band.get("per_record", []):
+        own = entry.get("input_band_rad_s")
+        if own is None:
+            continue
+        step = 0.5 * own[0]
+        if lo - own[0] >= 0.999 * step or own[1] - hi >= 0.999 * step:
+            return option
+    return ""
 
 
 def final_model_name(d: Mapping) -> str:
