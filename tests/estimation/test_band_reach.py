@@ -127,3 +127,23 @@ def test_no_note_where_the_fit_held_the_delay():
     assert fastest_root_rad_s(model, result.theta) > result.band_rad_s[1]
     assert band_reach_notes([record], model, result.theta, result.band_rad_s,
                             free=result.free) == []
+
+
+def test_sample_stores_it_and_summary_repeats_it(tmp_path, capsys):
+    """The note is part of the result: `downwash summary RUN.nc` gives it again."""
+    from downwash.cli.main import main
+
+    run, prior = tmp_path / "run.nc", tmp_path / "prior.toml"
+    assert main(["prior", "--model", "quasi-steady+time-delay", "--aircraft",
+                 str(JSBSIM / "c310-3211-none-s1.toml"), "-o", str(prior)]) == 0
+    capsys.readouterr()
+    code = main(["sample", str(JSBSIM / "c310-3211-none-s1.csv"), "--model",
+                 "quasi-steady+time-delay", "--prior", str(prior), "--nuisances", "none",
+                 "--robust", "off", "--steps", "200", "--out", str(run), "--quiet", "--json"])
+    assert code in (0, 3)  # 3: not converged in 200 steps, and written
+    notes = json.loads(capsys.readouterr().out)["band_notes"]
+    assert len(notes) == 1 and "--band" in notes[0]
+    assert main(["summary", str(run), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["band_notes"] == notes
+    assert main(["summary", str(run)]) == 0
+    assert "band: " + notes[0] in " ".join(capsys.readouterr().out.split())

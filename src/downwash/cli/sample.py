@@ -138,12 +138,14 @@ def cmd_sample(args) -> int:
             {n: [float(v), float(s)] for n, (v, s) in setup.drift.items()})
     if nuisances.nuisances:
         result.tree.attrs[schema.DATA_SYSTEM_NUISANCES] = json.dumps(nuisances.to_json())
+    notes = band_reach_notes(records, model, result.fit.theta, result.fit.band_rad_s,
+                             free=result.fit.free)
+    if notes:  # so that `downwash summary` repeats them
+        result.tree.attrs[schema.BAND_NOTES] = json.dumps(notes)
     save_result(result.tree, out, force=True, inputs=[*args.records, prior_path(args.prior)])
     summary = summarize(result.tree)
     summary["message"] = summary["message"].replace("(raise the step limit)", "(--steps)")
     _warn_coloured(summary)
-    summary["band_notes"] = band_reach_notes(records, model, result.fit.theta,
-                                             result.fit.band_rad_s, free=result.fit.free)
     for message in summary["band_notes"]:
         warnings.warn(message, DownwashWarning, stacklevel=2)
     if args.json:
@@ -270,6 +272,8 @@ def cmd_summary(args) -> int:
         print_json(summary)
     else:
         _print_summary(summary)
+        for note in summary["band_notes"]:  # sample gave them as warnings
+            print(textwrap.fill(f"band: {note}", width=TABLE_WIDTH, subsequent_indent="  "))
     return 0
 
 

@@ -164,6 +164,8 @@ DYNAMIC_PRESSURE = "dynamic_pressure"
 maneuver conditioned out of the records before sampling
 (:mod:`downwash.estimation.dynamic_pressure`); absent where it was not (no airspeed, or
 ``--dynamic-pressure off``)."""
+BAND_NOTES = "band_notes"
+"""JSON list of :func:`downwash.estimation.band_reach.band_reach_notes`' sentences."""
 DATA_SYSTEM_NUISANCES = "data_system_nuisances"
 """JSON of :meth:`downwash.priors.nuisances.DataSystemNuisances.to_json`: the data-system
 nuisances the run sampled (and held fixed), each prior and where it comes from, and the

@@ -93,11 +93,13 @@ def summarize(tree) -> dict:
         ``n_walkers`` and the convergence message; ``guide`` (the independence
         move's guide and the walker-evaluations of its pilot) where recorded;
         ``drift_removed`` (the ``+bias`` drifts the posterior is conditional
-        on) where recorded; ``dynamic_pressure`` (its conditioning of the
-        records) where made; ``nuisances`` (the data-system nuisances sampled
-        and held fixed, their priors and sources, posteriors, the ones left
-        out, and ``problems``: posteriors pressed against a physical bound)
-        where the run sampled any.
+        on) where recorded; ``band_notes`` (a short-period root above the
+        band's top, :func:`~downwash.estimation.band_reach.band_reach_notes`;
+        empty where none, or for results written before); ``dynamic_pressure``
+        (its conditioning of the records) where made; ``nuisances`` (the
+        data-system nuisances sampled and held fixed, their priors and
+        sources, posteriors, the ones left out, and ``problems``: posteriors
+        pressed against a physical bound) where the run sampled any.
     """
     names = json.loads(tree.attrs[schema.SAMPLED_NAMES])
     _, mat = schema.posterior_matrix(tree, names)
@@ -123,6 +125,7 @@ def summarize(tree) -> dict:
     pressure = schema.attr_json(tree, schema.DYNAMIC_PRESSURE)
     if pressure:
         out["dynamic_pressure"] = pressure
+    out["band_notes"] = list(schema.attr_json(tree, schema.BAND_NOTES, []) or [])
     nuisances = schema.attr_json(tree, schema.DATA_SYSTEM_NUISANCES)
     if nuisances:
         stored = schema.stored_aircraft(tree)
