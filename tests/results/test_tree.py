@@ -80,6 +80,19 @@ def test_file_round_trip_and_no_silent_overwrite(short_run, tmp_path):
     assert save_result(run.tree, path, force=True) == path
 
 
+def test_a_loaded_result_lets_go_of_its_file(short_run, tmp_path):
+    """load_result reads everything into memory and closes the file: another handle may
+    then open it for writing (HDF5 refuses a second, writable open while one is held)."""
+    import netCDF4
+
+    _, run = short_run
+    path = save_result(run.tree, tmp_path / "run.nc")
+    back = load_result(path)
+    with netCDF4.Dataset(path, "a") as nc:
+        nc.setncattr("touched", 1)
+    assert back["posterior"]["Cm_q"].values.shape == run.tree["posterior"]["Cm_q"].shape
+
+
 def test_an_aircraft_with_some_sensor_positions_is_stored_and_read_back():
     """A result stores its aircraft; positions the file did not give are left out, not None.
 

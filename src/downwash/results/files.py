@@ -80,6 +80,7 @@ def read_tree(path: Path, missing: str = "no such result file"):
     try:
         tree = xr.open_datatree(path, engine=ENGINE)
         tree.load()
+        tree.close()  # every array is in memory now: the file's handle (and lock) is let go
     except Exception as exc:  # noqa: BLE001 - any reader failure is a bad file
         raise RecordError(f"{path}: not a readable NetCDF result ({type(exc).__name__}: "
                           f"{exc})") from None
