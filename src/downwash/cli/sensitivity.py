@@ -185,12 +185,6 @@ def cmd_sensitivity(args) -> int:
                                noise_model=args.noise_model)
     inputs = [*args.records, *priors]
     check_folder(args.out, force=args.overwrite, inputs=inputs, resume=args.resume)
-    if len(priors) > 1 and not (args.no_reweight or args.per_record):
-        # the reweighting's library, imported here at a shallow stack rather than deep in
-        # the first reweighting: arviz_base asks lazy_loader for the absent jax and
-        # numpyro, and each ask's inspect.stack() walks every frame and module
-        # (0.12 s of a ten-prior study there, 0.04 s here)
-        import arviz_stats  # noqa: F401
     records, spectra, model, loaded, fit_prior = _load_inputs(args, priors)
     settings = dataclasses.replace(settings, fit_prior=fit_prior)
     command = " ".join(shlex.quote(a) for a in ["downwash", *sys.argv[1:]])

@@ -127,6 +127,12 @@ def prior_sensitivity(spectra: Spectrum | Sequence[Spectrum], model: ShortPeriod
     blockers = {lab: (reweight_blocker(prior_by[ref_label], prior_by[lab]) if reweight
                       else "reweighting switched off")
                 for lab in labels if lab != ref_label}
+    if any(b is None for b in blockers.values()):
+        # the reweighting's library, imported here at a shallow stack rather than deep in
+        # the first reweighting: arviz_base asks lazy_loader for the absent jax and
+        # numpyro, and each ask's inspect.stack() walks every frame (0.12 s of a
+        # ten-prior study there)
+        import arviz_stats  # noqa: F401
     first = [ref_label] + [lab for lab in labels if lab != ref_label and blockers[lab]]
     fast = _FastPath(ref_label, prior_by, [lab for lab in labels
                                            if lab != ref_label and not blockers[lab]],
