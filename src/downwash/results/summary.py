@@ -125,7 +125,7 @@ def summarize(tree) -> dict:
     pressure = schema.attr_json(tree, schema.DYNAMIC_PRESSURE)
     if pressure:
         out["dynamic_pressure"] = pressure
-    out["band_notes"] = list(schema.attr_json(tree, schema.BAND_NOTES, []) or [])
+    out["band_notes"] = schema.attr_json(tree, schema.BAND_NOTES) or []
     nuisances = schema.attr_json(tree, schema.DATA_SYSTEM_NUISANCES)
     if nuisances:
         stored = schema.stored_aircraft(tree)
